@@ -20,7 +20,7 @@ from nhsim.loop import simulate
 from nhsim.plants import MujocoPlant
 from nhsim.scenarios import get_scenario, make_torque_layer
 from nhsim.params import resolve
-from nhsim.robot import ddr_params
+from nhsim.robots import describe
 from controllers import Planner
 
 
@@ -37,7 +37,8 @@ def raw_steps_per_s(model: mujoco.MjModel, steps: int) -> float:
 def closed_loop_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float) -> float:
     scenario = get_scenario("ddr-flatness")
     values = resolve(scenario.all_params, {"tf": seconds, "timing": "smooth", "inner": inner}, scenario=scenario.name)
-    plant = MujocoPlant(model, make_torque_layer(values, ddr_params(model)))
+    robot = describe("ddr", model)
+    plant = MujocoPlant(robot, make_torque_layer(values, robot))
     planner = scenario.planner(values)
     t = time.perf_counter()
     simulate(plant, planner, start=np.zeros((1, 3)), duration=seconds, period=0.01)
@@ -54,7 +55,8 @@ class Hold(Planner):
 def stack_only_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float) -> float:
     scenario = get_scenario("ddr-flatness")
     values = resolve(scenario.all_params, {"inner": inner}, scenario=scenario.name)
-    plant = MujocoPlant(model, make_torque_layer(values, ddr_params(model)))
+    robot = describe("ddr", model)
+    plant = MujocoPlant(robot, make_torque_layer(values, robot))
     t = time.perf_counter()
     simulate(plant, Hold(), start=np.zeros((1, 3)), duration=seconds, period=0.01)
     return seconds / model.opt.timestep / (time.perf_counter() - t)

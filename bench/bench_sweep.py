@@ -1,8 +1,8 @@
-"""Sweep throughput: closed-loop BatchMujocoPlant against open-loop mujoco.rollout, same model.
+"""Sweep throughput: closed-loop batch MujocoPlant against open-loop mujoco.rollout, same model.
 
 Prints, in one run on the same DDR model, number of simulations and thread count:
 open-loop ``mujoco.rollout`` sim-steps/s (the physics limit: no Python between steps), and
-closed-loop sweep sim-steps/s through :class:`nhsim.batch_plant.BatchMujocoPlant` with the
+closed-loop sweep sim-steps/s through :class:`nhsim.plants.MujocoPlant` on mujoco.batch with the
 full controller stack (ddr-flatness planner at 100 Hz, torque layer every step, recorder),
 for the PID and the linearizing (FL) layers, with one MjData per thread and per simulation,
 and the ratios closed/open. The rollout replays the closed loop's own torques (held per
@@ -22,10 +22,11 @@ import mujoco.rollout
 import numpy as np
 
 import nhsim
-from nhsim.batch_plant import BatchMujocoPlant
+from nhsim.edits import ModelEdits
 from nhsim.loop import simulate
 from nhsim.params import resolve
-from nhsim.robot import ddr_params
+from nhsim.plants import MujocoPlant
+from nhsim.robots import describe
 from nhsim.scenarios import get_scenario, make_torque_layer
 
 PERIOD = 0.01  # s, the planner period of ddr-flatness (planner_rate 100 Hz)
@@ -35,8 +36,9 @@ def closed_loop(model, inner: str, *, nsim: int, threads: int, seconds: float, p
     """Seconds for one closed-loop batch run, and its torques (N, nsim, 2) per planner period."""
     scenario = get_scenario("ddr-flatness")
     values = resolve(scenario.all_params, {"tf": 3.0, "timing": "smooth", "inner": inner}, scenario=scenario.name)
-    plant = BatchMujocoPlant(model, make_torque_layer(values, ddr_params(model)), batch=nsim, nthread=threads,
-                             friction=np.linspace(0.05, 1.5, nsim), persistent=persistent)
+    robot = describe("ddr", model)
+    plant = MujocoPlant(robot, make_torque_layer(values, robot), batch=nsim, backend="batch", nthread=threads,
+                        edits=ModelEdits(friction=np.linspace(0.05, 1.5, nsim)), persistent=persistent)
     wall = time.perf_counter()
     out = simulate(plant, scenario.planner(values), start=np.zeros((nsim, 3)), duration=seconds, period=PERIOD)
     return time.perf_counter() - wall, out["torque"][1:]

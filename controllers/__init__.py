@@ -5,8 +5,8 @@ All of them take arrays with a leading batch dimension B; one simulation is B = 
 
 from controllers.base import Planner, TorqueController
 from controllers.flatness import DDRFlatness
-from controllers.linearizing import FeedbackLinearizing
-from controllers.wheel_pid import WheelSpeedPID
+from controllers.joint_pid import JointRatePID
+from controllers.linearizing import FeedbackLinearizing, GtBLinearizing
 from controllers.chained import ChainedPlanner, ChainInputs, OpenLoopChained, integrate_chain
 from controllers.dynamic_fl import DynamicFeedbackLinearization
 from controllers.flat_chain import FlatChain
@@ -18,7 +18,7 @@ from controllers.sliding import SlidingMode, SmoothSlidingMode
 from controllers.switching import SwitchingRegulator
 from controllers.timing import TimeScaled
 
-__all__ = ["Planner", "TorqueController", "DDRFlatness", "FeedbackLinearizing", "WheelSpeedPID",
+__all__ = ["Planner", "TorqueController", "DDRFlatness", "FeedbackLinearizing", "GtBLinearizing", "JointRatePID",
            "ChainedPlanner", "ChainInputs", "OpenLoopChained", "integrate_chain", "DynamicFeedbackLinearization",
            "FlatChain", "PointAheadTracker", "PolarRegulator", "Reference", "Circle", "FigureEight",
            "RestToRestLine", "make_reference", "ChainSinusoids", "SinusoidStage", "SinusoidSteering", "steer_chain",

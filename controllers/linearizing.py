@@ -1,4 +1,4 @@
-"""Dynamic extension with G^T B feedback linearization (Eqs. 14.36-14.41)."""
+"""Dynamic extension with G^T B feedback linearization (Eqs. 14.36-14.41), for every robot."""
 
 from __future__ import annotations
 
@@ -6,30 +6,49 @@ import numpy as np
 
 from controllers.base import TorqueController
 
-__all__ = ["FeedbackLinearizing"]
+__all__ = ["GtBLinearizing", "FeedbackLinearizing"]
 
 
-class FeedbackLinearizing(TorqueController):
-    """tau = (G^T B)^-1 (G^T M G nu + G^T (M Gdot u + C)), nu = u_d' + K (u_d - u).
+class GtBLinearizing(TorqueController):
+    """tau = (G_d^T B)^-1 (G_d^T M G nu + G_d^T (M Gdot u + C)), nu = u_d' + K (u_d - u).
 
     With q' = G(q) u and M q'' + C = B tau + A^T lambda, the constraint forces drop out of
-    G^T (...) and u' = nu: the reduced velocity u = [v, omega] follows the command as a first
-    order system with rates K. M, C = qfrc_bias - qfrc_passive and B (the actuator moment
-    arms) come from MuJoCo at the current state; G is the full-configuration embedding of the
-    unicycle inputs (free base and wheel joints), supplied by the plant in ``state.dynamics``.
+    G^T (...) and u' = nu: the reduced velocity u follows the command as a first-order system
+    with rates K. M, C = qfrc_bias - qfrc_passive and B (the moment arms of the robot's torque
+    channels) come from MuJoCo at the current state; G is the robot's no-slip embedding of u
+    into all of MuJoCo's velocities (``state.dynamics``).
+
+    The torque channels realize the ``driven`` inputs (G_d: those columns of G). An input that
+    another actuator realizes (the car's steering rate, through its servo) has no gain: its nu is
+    the commanded rate's rate, and it enters only through G_d^T M G nu.
 
     Args:
-      gain: K = diag(k_v, k_omega) (1/s), the velocity-error convergence rates.
-      torque_limit: Actuator limit (N m); the output is clipped to it.
+      torque_limit: Each channel's limit (N m), one number or one per channel; the output is
+        clipped to it.
+      gain: K (1/s), the driven inputs' velocity-error rates, one per driven input.
+      inputs: m, the number of inputs u.
+      driven: Indices of the inputs the torque channels realize (default: all m).
     """
 
     needs_dynamics = True
 
-    def __init__(self, *, torque_limit: float, gain: tuple[float, float] = (20.0, 20.0)):
-        gain = np.asarray(gain, dtype=float)
-        if gain.shape != (2,) or not np.all(np.isfinite(gain)) or np.any(gain <= 0):
-            raise ValueError(f"FeedbackLinearizing gain must be two positive rates (1/s), got {gain}")
-        self.gain, self.limit = gain, torque_limit
+    def __init__(self, *, torque_limit, gain=(20.0, 20.0), inputs: int = 2, driven: tuple[int, ...] | None = None):
+        driven = tuple(range(inputs)) if driven is None else tuple(driven)
+        if not driven or len(driven) > 2 or any(not 0 <= i < inputs for i in driven) or len(set(driven)) != len(driven):
+            raise ValueError(f"GtBLinearizing drives one or two of the {inputs} inputs, got driven={driven}")
+        k = len(driven)
+        rates = np.atleast_1d(np.asarray(gain, dtype=float))
+        if rates.shape != (k,) or not np.all(np.isfinite(rates)) or np.any(rates <= 0):
+            raise ValueError(f"GtBLinearizing gain must be {k} positive rate(s) (1/s), got {gain!r}")
+        limit = np.asarray(torque_limit, dtype=float)
+        if limit.shape not in ((), (k,)) or not np.all(np.isfinite(limit)) or np.any(limit <= 0):
+            raise ValueError(f"GtBLinearizing torque_limit must be one or {k} positive numbers, got {torque_limit!r}")
+        self.driven, self.limit = driven, limit
+        self.all_driven = driven == tuple(range(inputs))
+        self.gain = np.zeros(inputs)
+        self.gain[list(driven)] = rates
+        if self.all_driven:
+            self.gain = rates
 
     def reset(self, batch: int) -> None:
         del batch
@@ -37,17 +56,23 @@ class FeedbackLinearizing(TorqueController):
     def torque(self, state, u_cmd, u_cmd_rate, dt):
         del dt
         dyn = state.dynamics
-        nu = u_cmd_rate + self.gain * (u_cmd - state.velocity)
-        Gt = np.swapaxes(dyn.G, -1, -2)                      # (B, 2, nv)
-        GtMG = Gt @ dyn.mass_matrix @ dyn.G                   # (B, 2, 2)
-        drift = Gt @ (dyn.mass_matrix @ dyn.Gdot_u[..., None] + dyn.bias[..., None])  # (B, 2, 1)
-        GtB = Gt @ dyn.actuator_moment                        # (B, 2, 2)
-        rhs = (GtMG @ nu[..., None] + drift)[..., 0]          # (B, 2)
-        # 2x2 solve in closed form: elementwise, so every robot's arithmetic is the same
-        # whatever the batch (a single run and a sweep row agree to the bit).
-        (b11, b12), (b21, b22) = GtB[:, 0].T, GtB[:, 1].T
-        det = b11 * b22 - b12 * b21
-        tau = np.empty_like(rhs)
-        tau[:, 0] = (b22 * rhs[:, 0] - b12 * rhs[:, 1]) / det
-        tau[:, 1] = (b11 * rhs[:, 1] - b21 * rhs[:, 0]) / det
+        nu = u_cmd_rate + self.gain * (u_cmd - state.u)
+        Gt = np.swapaxes(dyn.G if self.all_driven else dyn.G[..., list(self.driven)], -1, -2)  # (B, k, nv)
+        GtMG = Gt @ dyn.mass_matrix @ dyn.G                   # (B, k, m)
+        drift = Gt @ (dyn.mass_matrix @ dyn.Gdot_u[..., None] + dyn.bias[..., None])  # (B, k, 1)
+        GtB = Gt @ dyn.actuator_moment                        # (B, k, k)
+        rhs = (GtMG @ nu[..., None] + drift)[..., 0]          # (B, k)
+        # Solved in closed form: elementwise, so every robot's arithmetic is the same whatever the
+        # batch (a single run and a sweep row agree to the bit).
+        if len(self.driven) == 1:
+            tau = rhs / GtB[:, :, 0]
+        else:
+            (b11, b12), (b21, b22) = GtB[:, 0].T, GtB[:, 1].T
+            det = b11 * b22 - b12 * b21
+            tau = np.empty_like(rhs)
+            tau[:, 0] = (b22 * rhs[:, 0] - b12 * rhs[:, 1]) / det
+            tau[:, 1] = (b11 * rhs[:, 1] - b21 * rhs[:, 0]) / det
         return np.minimum(np.maximum(tau, -self.limit), self.limit)
+
+
+FeedbackLinearizing = GtBLinearizing  # the chapter's name for it

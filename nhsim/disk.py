@@ -97,6 +97,10 @@ class DiskState:
     centre_velocity: np.ndarray
     dynamics: Any = None
 
+    @property
+    def u(self) -> np.ndarray:
+        return self.velocity
+
 
 @dataclasses.dataclass(frozen=True)
 class DiskSample:

@@ -27,7 +27,9 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
       period: Planner period (s); a multiple of the physics timestep on MuJoCo.
 
     Returns:
-      Every array field of the samples stacked to (N, B, ...), and "t" (N,), N = duration/period + 1.
+      Every array field of the samples stacked to (N, B, ...) (the arrays of a dict field, such as
+      :class:`nhsim.plants.Sample`'s ``extras``, under their own names), and "t" (N,),
+      N = duration/period + 1.
 
     Raises:
       SimulationError: the simulation diverged (time and reason in the message).
@@ -38,8 +40,15 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
     samples = [plant.reset(start, planner)]
     for k in range(1, ticks + 1):
         samples.append(plant.advance(planner, k * period))
-    names = [f.name for f in dataclasses.fields(samples[0]) if f.name != "t"]
-    out = {name: np.stack([getattr(s, name) for s in samples]) for name in names}
+    out = {}
+    for field in dataclasses.fields(samples[0]):
+        first = getattr(samples[0], field.name)
+        if field.name == "t":
+            continue
+        if isinstance(first, dict):  # a robot's own arrays, recorded under their names
+            out.update({key: np.stack([getattr(s, field.name)[key] for s in samples]) for key in first})
+        else:
+            out[field.name] = np.stack([getattr(s, field.name) for s in samples])
     out["t"] = np.array([s.t for s in samples])
     return out
 

@@ -1,25 +1,28 @@
-"""The two plants: MuJoCo contact physics under a torque layer, and the ideal no-slip model.
+"""The two plants, written once for every robot: MuJoCo contact physics under a torque layer, and
+the chapter's ideal no-slip model.
 
-Both implement ``reset(start)`` and ``advance(planner, t1) -> Sample``: advance the batch from
-its current time to ``t1`` with the planner in the loop, and report what a recorder keeps.
-The same planner object drives both; only the ideal plant takes u_d directly.
+Both implement ``reset(start, planner) -> Sample`` and ``advance(planner, t1) -> Sample``:
+advance the batch from its current time to ``t1`` with the planner in the loop, and report what a
+recorder keeps. The same planner object drives both; only the ideal plant takes u_d directly.
+What differs between robots comes from their :class:`nhsim.robots.Robot` description.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Sequence
 
 import mujoco
 import numpy as np
 
 from controllers.base import Planner, TorqueController
-from nhsim import kinematics as kin
+from nhsim.edits import ModelEdits
 from nhsim.errors import SimulationError, check_warnings, warning_counts
 from nhsim.integrate import closed_loop, command_each
-from nhsim.robot import MOTORS, ROOT, WHEEL_JOINTS, DDRParams, DDRState, Dynamics, ddr_params, yaw
+from nhsim.robots.base import Robot, RobotState, Views
 
-__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "DDRDynamics"]
+__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,47 +31,63 @@ class Sample:
 
     Attributes:
       t: Time (s).
-      pose: (B, 3) [x, y, theta], theta continuous.
-      velocity: (B, 2) measured [v, omega] (m/s, rad/s).
-      u_cmd: (B, 2) the planner's command sampled at t, held over the next period.
-      wheel_speed: (B, 2) [right, left] (rad/s).
-      wheel_speed_cmd: (B, 2) wheel speeds that realize u_cmd without slip (rad/s).
-      wheel_angle: (B, 2) [right, left] (rad).
-      torque: (B, 2) last torque applied (N m); NaN on the ideal plant.
-      torque_peak: (B,) largest |torque| in the period (N m); NaN on the ideal plant.
-      saturated: (B,) fraction of physics steps in the period with a wheel at its limit.
-      lateral_slip: (B,) sideways velocity of the axle midpoint, A(q) q' (m/s).
-      wheel_slip: (B, 2) r*omega_wheel minus the ground speed of the wheel centre (m/s).
-      internal: (B, k) planner internal states.
-      qpos: (B, nq) full MuJoCo configuration (for rendering); on the ideal plant, the pose
-        and wheel angles placed in the DDR model's coordinates.
+      q: (B, n) configuration, heading continuous.
+      u: (B, m) measured reduced velocity (the command on the ideal plant).
+      u_cmd: (B, m) the planner's command sampled at t, held over the next period.
+      joint_rate: (B, k) the torque channels' joint rates (rad/s).
+      joint_rate_cmd: (B, k) the joint rates that realize u_cmd without slip (rad/s).
+      torque: (B, k) last channel efforts applied (N m); NaN on the ideal plant.
+      torque_peak: (B, k) largest |effort| of each channel in the period; NaN on the ideal plant.
+      saturated: (B,) fraction of physics steps in the period with a channel at its limit.
+      internal: (B, i) planner internal states.
+      qpos: (B, nq) full MuJoCo configuration (on the ideal plant, the ideal robot placed in the
+        model's coordinates).
+      extras: The robot's own arrays (B, ...) (joint angles, slips), by name.
     """
 
     t: float
-    pose: np.ndarray
-    velocity: np.ndarray
+    q: np.ndarray
+    u: np.ndarray
     u_cmd: np.ndarray
-    wheel_speed: np.ndarray
-    wheel_speed_cmd: np.ndarray
-    wheel_angle: np.ndarray
+    joint_rate: np.ndarray
+    joint_rate_cmd: np.ndarray
     torque: np.ndarray
     torque_peak: np.ndarray
     saturated: np.ndarray
-    lateral_slip: np.ndarray
-    wheel_slip: np.ndarray
     internal: np.ndarray
     qpos: np.ndarray
+    extras: dict[str, np.ndarray]
+
+
+class SampleAndHold:
+    """The planner on physics: sampled once a period at the state reached, its command held over the
+    period, its rate the backward difference of successive samples, its internal states integrated
+    with forward Euler at that rate."""
+
+    def reset(self, planner: Planner, q: np.ndarray) -> None:
+        self.internal = planner.initial_internal(q)
+        self.u_cmd = None
+
+    def sample(self, planner: Planner, t: float, q: np.ndarray, period: float | None) -> np.ndarray:
+        """Samples the planner at (B, n) q at time t; returns the (B, m) command held from t on."""
+        if period is not None:
+            self.internal = self.internal + period * self.internal_rate
+        u = planner.command(t, q, self.internal)
+        self.u_rate = np.zeros_like(u) if period is None else (u - self.u_cmd) / period
+        self.u_cmd = u
+        self.internal_rate = planner.internal_rate(t, q, self.internal)
+        return u
 
 
 class IdealPlant:
-    """The chapter's no-slip kinematic DDR, q' = G(q) u_d, integrated with DOP853.
+    """The chapter's no-slip kinematics q' = G(q) u_d of any robot, integrated with DOP853.
 
-    The planner's continuous-time law is integrated together with the pose (and the planner's
-    internal states), each robot on its own :class:`nhsim.integrate.DenseIntegrator`, in dense
-    chunks that stop at the planner's breakpoints.
+    The planner's continuous-time law is integrated together with q, the planner's internal states
+    and the robot's joint angles, each robot on its own :class:`nhsim.integrate.DenseIntegrator`,
+    in dense chunks that stop at the planner's breakpoints.
 
     Args:
-      params: The robot's parameters (r, b for wheel speeds).
+      robot: The robot's description.
       rtol: Relative tolerance of the integrator.
       atol: Absolute tolerance of the integrator.
     """
@@ -76,270 +95,303 @@ class IdealPlant:
     name = "ideal"
     HORIZON = 2.0  # s, longest stretch integrated in one call
 
-    def __init__(self, params: DDRParams, *, model: mujoco.MjModel | None = None, rtol: float = 1e-11,
-                 atol: float = 1e-12):
-        self.params, self.rtol, self.atol = params, rtol, atol
-        self.layout = None if model is None else _QposLayout(model)
+    def __init__(self, robot: Robot, *, rtol: float = 1e-11, atol: float = 1e-12):
+        self.robot, self.rtol, self.atol = robot, rtol, atol
 
     def reset(self, start: np.ndarray, planner: Planner) -> Sample:
-        start = np.atleast_2d(np.asarray(start, dtype=float))
-        self.t = 0.0
-        self.pose = start.copy()
+        start = self.robot.check_start(start)
+        self.t, self.q = 0.0, start.copy()
         self.internal = planner.initial_internal(start)
-        self.wheel_angle = np.zeros((len(start), 2))
-        r, b = self.params.r, self.params.b
-        self._ode = closed_loop(planner, kin.unicycle_rate, q0=self.pose, internal0=self.internal,
-                                extra=lambda q, u: kin.unicycle_to_wheels(u, r=r, b=b), extra0=self.wheel_angle,
-                                label="ideal plant", horizon=self.HORIZON, rtol=self.rtol, atol=self.atol)
+        rates = self.robot.joint_angle_rate(start, np.zeros((len(start), self.robot.m)))
+        self.joint_angle = np.zeros_like(rates)
+        self._ode = closed_loop(planner, self.robot.rate, q0=self.q, internal0=self.internal,
+                                extra=self.robot.joint_angle_rate, extra0=self.joint_angle, label="ideal plant",
+                                horizon=self.HORIZON, rtol=self.rtol, atol=self.atol)
         return self._sample(planner)
 
     def advance(self, planner: Planner, t1: float) -> Sample:
-        k = planner.internal_dim
+        n, k = self.robot.n, planner.internal_dim
         y = self._ode(t1)
-        self.t, self.pose, self.internal, self.wheel_angle = t1, y[:, :3], y[:, 3:3 + k], y[:, 3 + k:]
+        self.t, self.q, self.internal, self.joint_angle = t1, y[:, :n], y[:, n:n + k], y[:, n + k:]
         return self._sample(planner)
 
     def _sample(self, planner: Planner) -> Sample:
-        u = command_each(planner, self.t, self.pose, self.internal)
-        wheels = kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
-        batch = len(self.pose)
-        nan = np.full(batch, np.nan)
-        return Sample(t=self.t, pose=self.pose.copy(), velocity=u, u_cmd=u, wheel_speed=wheels,
-                      wheel_speed_cmd=wheels, wheel_angle=self.wheel_angle.copy(),
-                      torque=np.full((batch, 2), np.nan), torque_peak=nan, saturated=nan,
-                      lateral_slip=np.zeros(batch), wheel_slip=np.zeros((batch, 2)),
-                      internal=self.internal.copy(),
-                      qpos=np.zeros((batch, 0)) if self.layout is None else self.layout.qpos(self.pose, self.wheel_angle))
+        robot, q = self.robot, self.q
+        u = command_each(planner, self.t, q, self.internal)
+        rates = robot.joint_rate_cmd(u)
+        batch, k = len(q), robot.channels
+        return Sample(t=self.t, q=q.copy(), u=u, u_cmd=u, joint_rate=rates, joint_rate_cmd=rates,
+                      torque=np.full((batch, k), np.nan), torque_peak=np.full((batch, k), np.nan),
+                      saturated=np.full(batch, np.nan), internal=self.internal.copy(),
+                      qpos=robot.qpos_of(q, self.joint_angle),
+                      extras=robot.ideal_extras(q, u, self.joint_angle.copy()))
 
 
-class _QposLayout:
-    """Places planar poses and wheel angles into the DDR model's qpos (level chassis)."""
+class _Single:
+    """One robot in one ``MjData``: mj_step (or mj_step1, layer, mj_step2 when the layer reads the
+    dynamics, which mj_step1 computes at the current state)."""
 
-    def __init__(self, model: mujoco.MjModel):
-        self.nq = model.nq
-        self.root = model.joint(ROOT).qposadr[0]
-        self.wheels = [model.joint(n).qposadr[0] for n in WHEEL_JOINTS]
-        self.height = float(model.body("chassis").pos[2])
+    def __init__(self, model: mujoco.MjModel, *, needs: bool):
+        self.model, self.needs = model, needs
+        self.data = mujoco.MjData(model)
+        self.views = Views(self.data, batch=False, model=model)
 
-    def qpos(self, pose: np.ndarray, wheel_angle: np.ndarray) -> np.ndarray:
-        out = np.zeros((len(pose), self.nq))
-        th = pose[:, 2]
-        out[:, self.root:self.root + 7] = np.stack(
-            [pose[:, 0], pose[:, 1], np.full(len(pose), self.height), np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)], 1)
-        for k, adr in enumerate(self.wheels):
-            out[:, adr] = wheel_angle[:, k]
-        return out
+    def reset(self, place) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        place()
+        mujoco.mj_forward(self.model, self.data)
+        self.warnings = warning_counts([self.data])
+
+    def now(self) -> float:
+        return self.data.time
+
+    def before_layer(self) -> None:
+        if self.needs:
+            mujoco.mj_step1(self.model, self.data)
+
+    def step(self) -> None:
+        (mujoco.mj_step2 if self.needs else mujoco.mj_step)(self.model, self.data)
+
+    def check(self, label: str) -> None:
+        check_warnings([self.data], self.warnings, label=label)
 
 
-DDRDynamics = Dynamics  # the DDR's name for it
+class _Batch:
+    """B robots on a ``mujoco.batch.Batch``; a diverged row is recorded and no longer stepped.
+
+    A layer that reads M and the bias forces needs them at the current state: a persistent batch
+    stepped with ``stage=mjSTAGE_VEL`` ends each step with mj_step1's stages of the new state and
+    continues the next step from them, so reading the state between two steps is reading it between
+    mj_step1 and mj_step2, as :class:`_Single` does. A layer that reads only qpos and qvel runs
+    before a plain step.
+    """
+
+    def __init__(self, model: mujoco.MjModel, *, needs: bool, batch: int, nthread: int,
+                 persistent: bool | None):
+        import mujoco.batch
+
+        self.model, self.needs, self.size = model, needs, batch
+        self.persistent = needs if persistent is None else bool(persistent)
+        self.stage = mujoco.mjtStage.mjSTAGE_VEL if needs else mujoco.mjtStage.mjSTAGE_NONE
+        self.sim = mujoco.batch.Batch(model, nsim=batch, nthread=nthread, persistent=self.persistent)
+        self.views = Views(self.sim, batch=True)
+        self.time, self.qpos, self.qvel = self.sim.bind("time"), self.sim.bind("qpos"), self.sim.bind("qvel")
+
+    def reset(self, place) -> None:
+        self.sim.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        place()
+        self.sim.forward()
+        self.alive = np.ones(self.size, dtype=bool)
+        self.failures: list[str | None] = [None] * self.size
+        self.warnings = self.sim.warning[:, :, 1].sum(axis=1)
+
+    def now(self) -> float:
+        live = np.flatnonzero(self.alive)
+        return float(self.time[live[0]]) if live.size else math.nan
+
+    def before_layer(self) -> None:
+        pass
+
+    def step(self) -> None:
+        import mujoco.batch
+
+        if not self.alive.any():
+            return
+        try:
+            self.sim.step(None if self.alive.all() else self.alive, stage=self.stage)
+        except mujoco.batch.SimulationError as e:
+            for i in e.ids:
+                self._fail(int(i), f"simulation failed at t={self.time[i]:.4f} s: MuJoCo error {self.sim.error(int(i))}")
+
+    def _fail(self, i: int, reason: str) -> None:
+        if self.failures[i] is None:
+            self.failures[i] = reason
+        self.alive[i] = False
+
+    def check(self, label: str) -> None:
+        """Marks the simulations that diverged, with :class:`_Single`'s messages."""
+        number = self.sim.warning[:, :, 1]
+        finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        for i in np.flatnonzero(self.alive & ((number.sum(axis=1) > self.warnings) | ~finite)):
+            if number[i].sum() > self.warnings[i]:
+                names = [mujoco.mjtWarning(k).name for k in range(number.shape[1]) if number[i, k]]
+                self._fail(i, f"{label} diverged at t={self.time[i]:.4f} s: MuJoCo warning {', '.join(names)}")
+            else:
+                self._fail(i, f"{label} diverged at t={self.time[i]:.4f} s: non-finite state")
 
 
-class _DDRView:
-    """Named-access views into one MjData of the DDR model: the accessor layer."""
+class _LazyState(RobotState):
+    """A RobotState that reads q and u on first access (a rate loop reads neither)."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, params: DDRParams | None = None):
-        self.model, self.data = model, data
-        self.params = ddr_params(model) if params is None else params
-        self.root_qpos = data.joint(ROOT).qpos
-        self.root_qvel = data.joint(ROOT).qvel
-        self.wheel_qpos = [data.joint(n).qpos for n in WHEEL_JOINTS]
-        self.wheel_qvel = [data.joint(n).qvel for n in WHEEL_JOINTS]
-        self.chassis_xmat = data.body("chassis").xmat
-        self.ctrl = [data.actuator(n).ctrl for n in MOTORS]
-        self.root_dof = model.joint(ROOT).dofadr[0]
-        self.wheel_dofs = [model.joint(n).dofadr[0] for n in WHEEL_JOINTS]
-        self.motor_ids = [model.actuator(n).id for n in MOTORS]
-
-    def read(self, theta_prev: float) -> tuple[float, ...]:
-        """[x, y, theta, wR, wL, v, omega, vx, vy, phiR, phiL, lateral, slipR, slipL] as floats.
-
-        lateral is the no-slip residual A(q) q' of the axle midpoint; slipR/L is r*w minus the
-        ground speed v +- b omega of the wheel centre along the heading (m/s).
-
-        theta is the yaw unwrapped next to ``theta_prev``; omega is the world-frame yaw rate and
-        v the axle midpoint's velocity along the heading. Everything comes from qpos and qvel
-        (not xmat), so it is valid between mj_step and the next mj_step1 as well.
-        """
-        x, y, _, w, qx, qy, qz = self.root_qpos.tolist()
-        vx, vy, _, ax, ay, az = self.root_qvel.tolist()
-        heading = yaw(w, qx, qy, qz)
-        theta = theta_prev + math.remainder(heading - theta_prev, 2.0 * math.pi)
-        # World z-component of the body-frame angular velocity: third row of R(q).
-        omega = 2.0 * (qx * qz - w * qy) * ax + 2.0 * (qy * qz + w * qx) * ay + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
-        c, s = math.cos(theta), math.sin(theta)
-        v = c * vx + s * vy
-        w_r, w_l = self.wheel_qvel[0].item(), self.wheel_qvel[1].item()
-        r, b = self.params.r, self.params.b
-        return (x, y, theta, w_r, w_l, v, omega, vx, vy, self.wheel_qpos[0].item(), self.wheel_qpos[1].item(),
-                # kinematics.lateral_velocity in floats (the hot path); tests hold them equal
-                vx * s - vy * c, r * w_r - (v + b * omega), r * w_l - (v - b * omega))
-
-    def wheel_speeds(self) -> np.ndarray:
-        return np.array([self.wheel_qvel[0][0], self.wheel_qvel[1][0]])
-
-    def wheel_angles(self) -> np.ndarray:
-        return np.array([self.wheel_qpos[0][0], self.wheel_qpos[1][0]])
-
-    def dynamics(self, params: DDRParams, yaw: float, velocity: np.ndarray) -> tuple:
-        m, d = self.model, self.data
-        M = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, M)
-        moment = np.zeros((m.nu, m.nv))
-        mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
-        G = np.zeros((m.nv, 2))
-        c, s = np.cos(yaw), np.sin(yaw)
-        G[self.root_dof:self.root_dof + 3, 0] = (c, s, 0.0)
-        G[self.root_dof + 3:self.root_dof + 6, 1] = self.chassis_xmat.reshape(3, 3)[2]  # R^T e_z
-        for dof, sign in zip(self.wheel_dofs, (1.0, -1.0)):
-            G[dof] = (1.0 / params.r, sign * params.b / params.r)
-        Gdot_u = np.zeros(m.nv)
-        Gdot_u[self.root_dof:self.root_dof + 2] = velocity[0] * velocity[1] * np.array([-s, c])
-        return M, d.qfrc_bias - d.qfrc_passive, moment[self.motor_ids].T, G, Gdot_u
+    def __getattr__(self, name):
+        if name in ("q", "u"):
+            self.q, self.u = self._read()
+            return getattr(self, name)
+        raise AttributeError(name)
 
 
 class MujocoPlant:
-    """A batch of DDRs on MuJoCo contact physics, driven by a torque layer.
+    """A batch of robots on MuJoCo contact physics, driven by a torque layer.
 
     Physics and the torque layer run every timestep; the planner is sampled once per call of
-    :meth:`advance` (its period), at the state reached at the end of the previous period, and
-    its command held over the period; its internal states are integrated with forward Euler at
-    that rate. The command's rate for the torque layer is the backward difference of
-    successive samples. A Sample at time t reports the command held from t on, as the ideal
-    plant's does.
+    :meth:`advance` (its period) at the state reached, through :class:`SampleAndHold`. A Sample at
+    time t reports the command held from t on, as the ideal plant's does.
+
+    Two backends with the same arithmetic, so a batch row equals a single run bit for bit (tested):
+    one ``MjData`` (``batch=1``, the default; it raises :class:`SimulationError` when the simulation
+    diverges) and ``mujoco.batch.Batch`` (``batch > 1`` or ``backend="batch"``; a diverged row is
+    recorded in :attr:`failures` and the others go on).
 
     Args:
-      model: Compiled DDR scene (see :func:`nhsim.load_model`).
-      torque_layer: The torque controller.
-      batch: Number of robots B (independent MjData each).
-      fast: For B = 1, run the torque layer's scalar kernel (if it has one) instead of its
-        batched ``torque``; both give bit-identical results (tested), the kernel faster.
+      robot: The robot's description (its model is the base model).
+      torque_layer: The torque controller, batched over B.
+      batch: Number of robots B.
+      backend: "single" (B = 1 only) or "batch"; default "single" for B = 1.
+      edits: Per-simulation model parameters (friction, mass, damping) of a batch, or None.
+      nthread: Batch physics threads (0: one per CPU, at most B).
+      persistent: Keep one MjData per simulation of a batch (None: only for a layer that reads the
+        dynamics).
+      fast: For B = 1 on one MjData, run the torque layer's scalar kernel (if it has one and the
+        robot's channels are plain joint rates) instead of its batched ``torque``: the same
+        arithmetic (tested bit-identical), faster.
+
+    Attributes:
+      failures: (B,) None, or the reason a batch row diverged.
     """
 
     name = "mujoco"
 
-    def __init__(self, model: mujoco.MjModel, torque_layer: TorqueController, *, batch: int = 1,
+    def __init__(self, robot: Robot, torque_layer: TorqueController, *, batch: int = 1, backend: str | None = None,
+                 edits: ModelEdits | None = None, nthread: int = 0, persistent: bool | None = None,
                  fast: bool = True):
-        if batch < 1:
-            raise ValueError(f"batch must be >= 1, got {batch}")
-        self.model, self.torque_layer = model, torque_layer
-        self.params = ddr_params(model)
-        self.dt = float(model.opt.timestep)
-        self.datas = [mujoco.MjData(model) for _ in range(batch)]
-        self.views = [_DDRView(model, d, self.params) for d in self.datas]
-        self.fast = fast
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
+        if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
+            raise ValueError(f"nthread must be a whole number >= 0 (0: one per CPU), got {nthread!r}")
+        backend = ("single" if batch == 1 and edits is None else "batch") if backend is None else backend
+        if backend not in ("single", "batch") or (backend == "single" and (batch != 1 or edits is not None)):
+            raise ValueError(f"backend must be 'batch', or 'single' for one robot with no edits, got {backend!r}")
+        self.robot, self.model, self.torque_layer = robot, robot.model, torque_layer
+        self.params = robot.params
+        self.dt = float(self.model.opt.timestep)
+        self.size, self.fast = batch, fast
+        needs = torque_layer.needs_dynamics
+        if backend == "single":
+            self.backend = _Single(self.model, needs=needs)
+        else:
+            self.backend = _Batch(self.model, needs=needs, batch=batch, nthread=nthread, persistent=persistent)
+            self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
+        self.access = robot.attach(self.backend.views)
+        self.hold = SampleAndHold()
+
+    @property
+    def failures(self) -> list[str | None]:
+        return getattr(self.backend, "failures", [None] * self.size)
+
+    @property
+    def datas(self) -> list[mujoco.MjData]:
+        """The MjData of the single backend (for rendering and tests)."""
+        return [self.backend.data] if isinstance(self.backend, _Single) else []
 
     def reset(self, start: np.ndarray, planner: Planner) -> Sample:
-        start = np.atleast_2d(np.asarray(start, dtype=float))
-        if len(start) != len(self.datas):
-            raise ValueError(f"{len(start)} start poses for a batch of {len(self.datas)}")
-        for d, v, (x, y, th) in zip(self.datas, self.views, start):
-            mujoco.mj_resetData(self.model, d)
-            # Keep the model's resting height; place and turn the robot in the plane.
-            v.root_qpos[:] = [x, y, v.root_qpos[2], np.cos(th / 2), 0.0, 0.0, np.sin(th / 2)]
-            mujoco.mj_forward(self.model, d)
+        start = self.robot.check_start(start)
+        if len(start) != self.size:
+            raise ValueError(f"{len(start)} start configurations for a batch of {self.size}")
+        self.robot.check_physics_start(start)
+        self.backend.reset(lambda: self.access.place(start))
         self.t = 0.0
-        self.theta = start[:, 2].copy()
-        self.internal = planner.initial_internal(start)
-        self.torque_layer.reset(len(start))
-        self.tau = np.zeros((len(start), 2))
-        self.warnings = warning_counts(self.datas)
-        rows = self._read()
-        state = self._sample_planner(planner, None, rows)
-        return self._sample(state, rows, np.zeros(len(start)), np.zeros(len(start)))
+        self.theta = start[:, self.robot.heading].copy()
+        self.torque_layer.reset(self.size)
+        self.tau = np.zeros((self.size, self.robot.channels))
+        self.hold.reset(planner, start)
+        return self._sample_planner(planner, None, np.zeros((self.size, self.robot.channels)), np.zeros(self.size))
 
-    def _read(self) -> np.ndarray:
-        """(B, 14) rows of :meth:`_DDRView.read` for the batch."""
-        return np.array([v.read(th) for v, th in zip(self.views, self.theta.tolist())])
+    @property
+    def internal(self) -> np.ndarray:
+        return self.hold.internal
 
-    def _state(self, with_dynamics: bool = False, rows: np.ndarray | None = None) -> DDRState:
-        rows = self._read() if rows is None else rows
-        state = DDRState(t=self.t, pose=rows[:, 0:3], wheel_speeds=rows[:, 3:5], velocity=rows[:, 5:7])
-        if with_dynamics:
-            dyn = [v.dynamics(self.params, th, vel) for v, th, vel in zip(self.views, rows[:, 2], rows[:, 5:7])]
-            state.dynamics = DDRDynamics(*(np.array(f) for f in zip(*dyn)))
+    def _read(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.access.read(self.theta)
+
+    def _state(self, needs: bool) -> RobotState:
+        access = self.access
+        if needs:
+            q, u = self._read()
+            return RobotState(t=self.t, q=q, u=u, joint_rate=access.joint_rate(), dynamics=access.dynamics(q, u))
+        state = _LazyState.__new__(_LazyState)
+        state.t, state.joint_rate, state.dynamics, state._read = self.t, access.joint_rate(), None, self._read
         return state
 
     def advance(self, planner: Planner, t1: float) -> Sample:
         period = t1 - self.t
         nsteps = max(1, int(round(period / self.dt)))
         layer = self.torque_layer
-        if len(self.datas) == 1 and self.fast and hasattr(layer, "kernel") and not layer.needs_dynamics:
-            peak, saturated = self._steps_kernel(nsteps)
+        kernel_io = getattr(self.access, "kernel_io", None)
+        if (isinstance(self.backend, _Single) and self.fast and hasattr(layer, "kernel") and not layer.needs_dynamics
+                and kernel_io is not None and self.robot.channels == 2):
+            peak, saturated = self._steps_kernel(nsteps, *kernel_io())
         else:
-            peak, saturated = self._steps_batched(nsteps)
-        self.internal = self.internal + period * self.internal_rate
-        self.t = self.datas[0].time
-        check_warnings(self.datas, self.warnings)
-        rows = self._read()
-        state = self._sample_planner(planner, period, rows)
-        return self._sample(state, rows, peak, saturated / nsteps)
+            peak, saturated = self._steps(nsteps)
+        self.backend.check("simulation")
+        now = self.backend.now()
+        self.t = float(t1) if math.isnan(now) else now
+        return self._sample_planner(planner, period, peak, saturated / nsteps)
 
-    def _steps_batched(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The reference loop: the torque layer's batched ``torque`` on the (B, ...) state.
-
-        A layer that reads the dynamics runs between mj_step1 (which computes M and the bias
-        forces at the current state) and mj_step2; a layer that reads only velocities runs
-        before mj_step, which is the same physics.
-        """
-        batch, model = len(self.datas), self.model
-        peak, saturated = np.zeros(batch), np.zeros(batch)
-        limit = self.params.torque_limit * (1 - 1e-9)
-        needs = self.torque_layer.needs_dynamics
-        for _ in range(nsteps):
-            if needs:
-                for d in self.datas:
-                    mujoco.mj_step1(model, d)
-            tau = self.torque_layer.torque(self._state(with_dynamics=needs), self.u_cmd, self.u_rate, self.dt)
-            for v, d, row in zip(self.views, self.datas, tau):
-                v.ctrl[0][0], v.ctrl[1][0] = row
-                (mujoco.mj_step2 if needs else mujoco.mj_step)(model, d)
-            magnitude = np.abs(tau).max(axis=1)
-            peak = np.maximum(peak, magnitude)
-            saturated += magnitude >= limit
+    def _steps(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The reference loop: the layer's batched ``torque`` on the (B, ...) state, every step."""
+        hold, backend, access, layer = self.hold, self.backend, self.access, self.torque_layer
+        u, u_rate = hold.u_cmd, hold.u_rate
+        peak, saturated = np.zeros((self.size, self.robot.channels)), np.zeros(self.size)
+        limit = self.robot.torque_limit * (1 - 1e-9)
+        needs = layer.needs_dynamics
+        with np.errstate(all="ignore"):  # a diverged row may hold non-finite values until checked
+            for _ in range(nsteps):
+                backend.before_layer()
+                tau = layer.torque(self._state(needs), u, u_rate, self.dt)
+                access.apply(tau)
+                backend.step()
+                magnitude = np.abs(tau)
+                np.maximum(peak, magnitude, out=peak)
+                saturated += np.any(magnitude >= limit, axis=1)
         self.tau = tau
         return peak, saturated
 
-    def _steps_kernel(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The fast loop for one robot: the layer's scalar kernel, same arithmetic as ``torque``.
-
-        Only for layers that read wheel speeds alone (the kernel takes them as two floats).
-        """
-        model, d, view = self.model, self.datas[0], self.views[0]
-        kernel = self.torque_layer.kernel(self.u_cmd, self.u_rate, self.dt)
+    def _steps_kernel(self, nsteps: int, rate_dofs: Sequence[int], ctrl_ids: Sequence[int]):
+        """The fast loop for one robot with two channels that are plain joint rates: the layer's
+        scalar kernel, the same arithmetic as its ``torque``."""
+        model, d = self.model, self.backend.data
+        kernel = self.torque_layer.kernel(self.hold.u_cmd, self.hold.u_rate, self.dt)
         qvel, ctrl = d.qvel, d.ctrl
-        (right, left), (c_right, c_left) = view.wheel_dofs, view.motor_ids
-        limit = self.params.torque_limit * (1 - 1e-9)
-        peak, saturated = 0.0, 0
+        (dof_a, dof_b), (c_a, c_b) = rate_dofs, ctrl_ids
+        limit_a, limit_b = (self.robot.torque_limit * (1 - 1e-9)).tolist()
+        peak_a = peak_b = 0.0
+        saturated = 0
         step = mujoco.mj_step
         for _ in range(nsteps):
-            tau_r, tau_l = kernel(qvel.item(right), qvel.item(left))
-            ctrl[c_right], ctrl[c_left] = tau_r, tau_l
+            tau_a, tau_b = kernel(qvel.item(dof_a), qvel.item(dof_b))
+            ctrl[c_a], ctrl[c_b] = tau_a, tau_b
             step(model, d)
-            magnitude = tau_r if tau_r > -tau_r else -tau_r
-            if -tau_l > magnitude or tau_l > magnitude:
-                magnitude = tau_l if tau_l > -tau_l else -tau_l
-            if magnitude > peak:
-                peak = magnitude
-            if magnitude >= limit:
+            mag_a = tau_a if tau_a > -tau_a else -tau_a
+            mag_b = tau_b if tau_b > -tau_b else -tau_b
+            if mag_a > peak_a:
+                peak_a = mag_a
+            if mag_b > peak_b:
+                peak_b = mag_b
+            if mag_a >= limit_a or mag_b >= limit_b:
                 saturated += 1
         kernel.store()
-        self.tau = np.array([[tau_r, tau_l]])
-        return np.array([peak]), np.array([float(saturated)])
+        self.tau = np.array([[tau_a, tau_b]])
+        return np.array([[peak_a, peak_b]]), np.array([float(saturated)])
 
-    def _sample_planner(self, planner: Planner, period: float | None, rows: np.ndarray) -> DDRState:
-        """Samples the planner at the current state: the command held over the next period."""
-        state = self._state(rows=rows)
-        self.theta = state.pose[:, 2].copy()
-        u = planner.command(self.t, state.pose, self.internal)
-        self.u_rate = np.zeros_like(u) if period is None else (u - self.u_cmd) / period
-        self.u_cmd = u
-        self.wheel_cmd = kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
-        self.internal_rate = planner.internal_rate(self.t, state.pose, self.internal)
-        return state
-
-    def _sample(self, state: DDRState, rows: np.ndarray, peak: np.ndarray, saturated: np.ndarray) -> Sample:
-        return Sample(t=self.t, pose=state.pose, velocity=state.velocity, u_cmd=self.u_cmd,
-                      wheel_speed=state.wheel_speeds, wheel_speed_cmd=self.wheel_cmd, wheel_angle=rows[:, 9:11],
-                      torque=self.tau, torque_peak=peak, saturated=saturated, lateral_slip=rows[:, 11],
-                      wheel_slip=rows[:, 12:14], internal=self.internal,
-                      qpos=np.array([d.qpos for d in self.datas]))
+    def _sample_planner(self, planner: Planner, period: float | None, peak: np.ndarray,
+                        saturated: np.ndarray) -> Sample:
+        """Samples the planner at the current state (the command held over the next period) and
+        reports the period's Sample."""
+        q, u = self._read()
+        self.theta = q[:, self.robot.heading].copy()
+        u_cmd = self.hold.sample(planner, self.t, q, period)
+        self.access.command(u_cmd)
+        return Sample(t=self.t, q=q, u=u, u_cmd=u_cmd.copy(), joint_rate=self.access.joint_rate(),
+                      joint_rate_cmd=self.robot.joint_rate_cmd(u_cmd), torque=self.tau.copy(), torque_peak=peak,
+                      saturated=saturated, internal=self.hold.internal.copy(),
+                      qpos=self.backend.views.field("qpos").copy(), extras=self.access.sample(q, u, u_cmd))

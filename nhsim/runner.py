@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Planner
-from nhsim.batch_plant import spec_with
+from nhsim.edits import ModelEdits
 from nhsim.kinematics import to_chained
 from nhsim.loop import check_duration, planner_period, simulate_against_ideal
 from nhsim.metrics import drift_metrics, run_header, run_timing
@@ -16,11 +16,11 @@ from nhsim.models import load_spec
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant
 from nhsim.results import RunResult
-from nhsim.robot import ddr_params
+from nhsim.robots import describe, robot_class
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "PLANTS", "ddr_trajectory"]
+__all__ = ["run", "PLANTS", "ddr_trajectory", "ddr_named"]
 
 PLANTS = ("mujoco", "ideal")
 
@@ -43,7 +43,7 @@ def run(scenario: str | Planner, *, plant: str = "mujoco", friction: float | Non
       friction: Wheel-floor friction coefficient (physics), default the scene's 1.0.
       mass: The DDR's chassis mass (kg), its inertia scaled with it; default the model's 8 kg.
       damping: The DDR's viscous damping c of each wheel joint (N m s/rad, >= 0); default the
-        model's 0.02. Both as a sweep sets them (:func:`nhsim.batch_plant.spec_with`), so a
+        model's 0.02. Both as a sweep sets them (:class:`nhsim.edits.ModelEdits`), so a
         sweep's row is reproduced by the run with its friction, mass and damping.
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
@@ -73,23 +73,31 @@ def run(scenario: str | Planner, *, plant: str = "mujoco", friction: float | Non
         if math.isnan(duration):
             raise ValueError("a user's planner needs duration=SECONDS")
     check_duration(duration)
-    model = spec_with(load_spec(spec.robot, friction=friction), mass=mass, damping=damping).compile()
-    robot = ddr_params(model)
+    edits = ModelEdits(mass=mass, damping=damping)
+    model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
+    robot = describe(spec.robot, model)
     dt = float(model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(np.asarray(values["start"], dtype=float), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(model, make_torque_layer(values, robot), batch=batch),
-        IdealPlant(robot, model=model), planner, start=start, duration=duration, period=period)
+        plant, lambda: MujocoPlant(robot, make_torque_layer(values, robot), batch=batch),
+        IdealPlant(robot), planner, start=start, duration=duration, period=period)
+    one, one_ideal = ddr_named(one), ddr_named(one_ideal)
     reference = planner.reference(one["t"])
     metrics = run_header(spec, values, plant=plant, friction=float(model.geom("floor").friction[0]), t=one["t"],
                          dt=dt, period=period, model=model)
-    metrics.update(drift_metrics(one, one_ideal, robot, goal=spec.goal(values), reference=reference))
+    metrics.update(drift_metrics(one, one_ideal, robot.params, goal=spec.goal(values), reference=reference))
     metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
     trajectory = ddr_trajectory(one, one_ideal, reference=reference, chained=spec.chained)
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(values, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory)
+
+
+def ddr_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A DDR run's arrays under the DDR's names: pose, velocity, wheel_speed, wheel_speed_cmd."""
+    names = {"q": "pose", "u": "velocity", "joint_rate": "wheel_speed", "joint_rate_cmd": "wheel_speed_cmd"}
+    return {names.get(k, k): v for k, v in traj.items()}
 
 
 def ddr_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray], *, reference: np.ndarray | None,

@@ -8,10 +8,7 @@ from typing import Any, Callable
 import numpy as np
 
 from controllers.base import Planner, TorqueController
-from controllers.linearizing import FeedbackLinearizing
-from controllers.wheel_pid import WheelSpeedPID
 from nhsim.params import Param
-from nhsim.robot import DDRParams
 
 __all__ = ["Scenario", "STACK_PARAMS", "make_torque_layer"]
 
@@ -27,12 +24,18 @@ STACK_PARAMS = (
 )
 
 
-def make_torque_layer(values: dict[str, Any], params: DDRParams) -> TorqueController:
-    """The torque layer chosen by ``inner``, with the robot's limits and damping."""
+def make_torque_layer(values: dict[str, Any], robot) -> TorqueController:
+    """The torque layer chosen by ``inner`` ("pid" or "fl") for a :class:`nhsim.robots.Robot`, with
+    its limits and damping and the scenario's gains."""
     if values["inner"] == "pid":
-        return WheelSpeedPID(r=params.r, b=params.b, torque_limit=params.torque_limit, kp=values["kp_w"],
-                             ki=values["ki_w"], kd=values["kd_w"], damping=params.damping)
-    return FeedbackLinearizing(torque_limit=params.torque_limit, gain=(values["k_fl"], values["k_fl"]))
+        from controllers.joint_pid import JointRatePID
+
+        return JointRatePID(targets=robot.joint_rate_cmd, channels=robot.channels, torque_limit=robot.torque_limit,
+                            damping=robot.rate_damping, **robot.pid_gains(values))
+    from controllers.linearizing import GtBLinearizing
+
+    return GtBLinearizing(torque_limit=robot.torque_limit, gain=robot.fl_gains(values), inputs=robot.m,
+                          driven=robot.driven)
 
 
 @dataclasses.dataclass(frozen=True)

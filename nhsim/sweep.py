@@ -2,8 +2,8 @@
 still do what the book says?
 
 A sweep is the product of parameter lists. Model parameters (``friction``, ``mass``,
-``damping``; see :data:`nhsim.batch_plant.MODEL_PARAMS`) vary per simulation inside one
-:class:`~nhsim.batch_plant.BatchMujocoPlant`; grid points that share every scenario parameter
+``damping``; see :data:`nhsim.edits.MODEL_PARAMS`) vary per simulation inside one
+batch :class:`~nhsim.plants.MujocoPlant`; grid points that share every scenario parameter
 are stepped together in batches of at most ``batch`` simulations, the controller stack
 evaluated once per step for the whole batch. The ideal no-slip reference is computed once per
 distinct set of planner parameters (the torque-layer settings and the model parameters do not
@@ -51,15 +51,15 @@ from typing import Any, Callable, Iterable, Sequence
 import mujoco
 import numpy as np
 
-from nhsim.batch_plant import MODEL_PARAMS, BatchMujocoPlant, check_model_value, spec_with
+from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value
 from nhsim.loop import first_robot, planner_period, simulate
 from nhsim.metrics import drift_metrics, run_header
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
-from nhsim.plants import IdealPlant, SimulationError
+from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
 from nhsim.results import atomic_write, write_json
-from nhsim.robot import ddr_params
-from nhsim.runner import ddr_trajectory, run
+from nhsim.robots import describe
+from nhsim.runner import ddr_named, ddr_trajectory, run
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
@@ -277,11 +277,11 @@ def ideal_reference(grid: Grid, index: int) -> dict[str, np.ndarray] | str:
     model = load_model(s.spec.robot)
     start = np.asarray(s.values["start"], dtype=float)[None, :]
     try:
-        traj = simulate(IdealPlant(ddr_params(model), model=model), s.spec.planner(s.values), start=start,
+        traj = simulate(IdealPlant(describe(s.spec.robot, model)), s.spec.planner(s.values), start=start,
                         duration=s.duration, period=s.period)
     except SimulationError as e:
         return str(e)
-    return first_robot(traj)
+    return ddr_named(first_robot(traj))
 
 
 def _metrics(s: _Setup, plant: str, friction: float, one: dict, one_ideal: dict,
@@ -294,7 +294,7 @@ def _metrics(s: _Setup, plant: str, friction: float, one: dict, one_ideal: dict,
     reference = planner.reference(one["t"])
     metrics = run_header(s.spec, s.values, plant=plant, friction=float(friction), t=one["t"], dt=s.dt, period=s.period,
                          model=model)
-    metrics.update(drift_metrics(one, one_ideal, ddr_params(model), goal=s.spec.goal(s.values), reference=reference))
+    metrics.update(drift_metrics(one, one_ideal, describe(s.spec.robot, model).params, goal=s.spec.goal(s.values), reference=reference))
     if s.spec.extra_metrics is not None:
         trajectory = ddr_trajectory(one, one_ideal, reference=reference, chained=s.spec.chained)
         metrics.update(s.spec.extra_metrics(s.values, trajectory, one_ideal))
@@ -373,7 +373,7 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     if isinstance(ideal, str):
         return [_row(grid, i, error=ideal) for i in points], timing
     model = load_model(s.spec.robot)
-    robot = ddr_params(model)
+    robot = describe(s.spec.robot, model)
     if grid.plant == "ideal":  # no physics: rows differ only in the model parameters they report
         default = float(model.geom("floor").friction[0])
         rows = []
@@ -381,7 +381,8 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
             given = grid.values(i)[1]
             model_i = model
             if "mass" in given or "damping" in given:  # the model nhsim.run would compile
-                scene = spec_with(load_spec(s.spec.robot), mass=given.get("mass"), damping=given.get("damping"))
+                edits = ModelEdits(mass=given.get("mass"), damping=given.get("damping"))
+                scene = edits.apply_spec(robot.roles, load_spec(s.spec.robot))
                 model_i = scene.compile()
             friction = given.get("friction", default)
             rows.append(_row(grid, i, metrics=_metrics(s, "ideal", friction, ideal, ideal, model_i)))
@@ -390,11 +391,12 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     for name in MODEL_PARAMS:
         if any(name in grid.values(i)[1] for i in points):
             columns[name] = [grid.values(i)[1][name] for i in points]
-    layer_params = robot
-    if columns["damping"] is not None:  # the PID's feed-forward cancels each robot's own damping
-        layer_params = dataclasses.replace(robot, damping=np.array(columns["damping"])[:, None])
-    plant = BatchMujocoPlant(model, make_torque_layer(s.values, layer_params), batch=len(points),
-                             nthread=nthread, **columns)
+    layer = make_torque_layer(s.values, robot)
+    if columns["damping"] is not None and hasattr(layer, "damping"):
+        # The PID's feed-forward cancels each robot's own damping.
+        layer.damping = np.array(columns["damping"], dtype=float)[:, None]
+    plant = MujocoPlant(robot, layer, batch=len(points), backend="batch", edits=ModelEdits(**columns),
+                        nthread=nthread)
     start = np.tile(np.asarray(s.values["start"], dtype=float), (len(points), 1))
     wall = time.perf_counter()
     ticks = max(1, int(round(s.duration / s.period)))
@@ -408,9 +410,9 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
         if plant.failures[k] is not None:
             rows.append(_row(grid, i, error=plant.failures[k]))
             continue
-        one = {name: (v if name == "t" else v[:, k]) for name, v in traj.items()}
-        model_k = model if columns["mass"] is None and columns["damping"] is None else plant.sim.get_model(k)
-        rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", plant.friction[k], one, ideal, model_k)))
+        one = ddr_named({name: (v if name == "t" else v[:, k]) for name, v in traj.items()})
+        model_k = model if columns["mass"] is None and columns["damping"] is None else plant.backend.sim.get_model(k)
+        rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", plant.edits["friction"][k], one, ideal, model_k)))
     return rows, timing
 
 

@@ -1,21 +1,22 @@
-"""BatchMujocoPlant: per-simulation model parameters on mujoco.batch, row for row MujocoPlant."""
-
-import dataclasses
+"""MujocoPlant's batch backend: per-simulation model parameters (ModelEdits) on mujoco.batch, row for row
+the single-MjData backend."""
 
 import mujoco
+import mujoco.batch
 import numpy as np
 import pytest
 
 import nhsim
-from nhsim.batch_plant import FLOOR, WHEEL_GEOMS, BatchMujocoPlant, friction_geoms, spec_with
+from nhsim.edits import ModelEdits, friction_geoms
 from nhsim.loop import simulate
 from nhsim.params import resolve
 from nhsim.plants import MujocoPlant, SimulationError
-from nhsim.robot import ddr_params
+from nhsim.robots import describe
 from nhsim.scenarios import get_scenario, make_torque_layer
 
 MODEL = nhsim.load_model("ddr")
-ROBOT = ddr_params(MODEL)
+ROBOT = describe("ddr", MODEL)
+FLOOR, WHEEL_GEOMS = ROBOT.roles.floor, ROBOT.roles.wheel_geoms
 SCENARIO = get_scenario("ddr-flatness")
 # Four robots: slipping (0.05, 0.2) and gripping friction, heavier and lighter chassis, no damping.
 FRICTION, MASS, DAMPING = [0.2, 0.6, 1.0, 0.05], [8.0, 12.0, 6.0, 8.0], [0.02, 0.05, 0.0, 0.02]
@@ -28,15 +29,26 @@ def values(**given):
 def batch_run(vals, *, duration, **model_params):
     size = len(next(iter(model_params.values())))
     damping = model_params.get("damping")
-    robot = ROBOT if damping is None else dataclasses.replace(ROBOT, damping=np.array(damping)[:, None])
-    plant = BatchMujocoPlant(MODEL, make_torque_layer(vals, robot), batch=size, nthread=2, **model_params)
+    layer = make_torque_layer(vals, ROBOT)
+    if damping is not None and vals["inner"] == "pid":
+        layer.damping = np.array(damping)[:, None]
+    plant = batch_plant(layer, batch=size, nthread=2, **model_params)
     start = np.tile(vals["start"], (size, 1))
     return plant, simulate(plant, SCENARIO.planner(vals), start=start, duration=duration, period=0.01)
 
 
+def batch_plant(layer, *, batch, nthread=1, friction=None, mass=None, damping=None):
+    return MujocoPlant(ROBOT, layer, batch=batch, backend="batch", nthread=nthread,
+                       edits=ModelEdits(friction=friction, mass=mass, damping=damping))
+
+
+def edited_model(**model_params):
+    return ModelEdits(**model_params).apply_spec(ROBOT.roles, nhsim.load_spec("ddr")).compile()
+
+
 def single_run(vals, *, duration, fast, **model_params):
-    model = spec_with(nhsim.load_spec("ddr"), **model_params).compile()
-    plant = MujocoPlant(model, make_torque_layer(vals, ddr_params(model)), fast=fast)
+    robot = describe("ddr", edited_model(**model_params))
+    plant = MujocoPlant(robot, make_torque_layer(vals, robot), fast=fast)
     return simulate(plant, SCENARIO.planner(vals), start=np.array([vals["start"]]), duration=duration, period=0.01)
 
 
@@ -60,7 +72,7 @@ def test_rows_are_bit_identical_to_mujoco_plant(inner):
                 if key != "t":
                     np.testing.assert_array_equal(batch[key][:, i], ref[key][:, 0], err_msg=f"{key}, robot {i}, fast={fast}")
     # The parameters matter: the four rows went four different ways.
-    finals = batch["pose"][-1, :, :2]
+    finals = batch["q"][-1, :, :2]
     assert min(np.linalg.norm(finals[i] - finals[j]) for i in range(4) for j in range(i)) > 1e-3
 
 
@@ -68,17 +80,18 @@ def test_per_simulation_models_equal_compiled_models():
     """batch.get_model(i) equals the MjSpec-edited, compiled model in every numeric field: the
     expanded friction, mass, inertia and damping, and the constants set_const derives from them
     (e.g. the bodies' inverse weights, which set the contact softness)."""
-    plant = BatchMujocoPlant(MODEL, make_torque_layer(values(), ROBOT), batch=4, friction=FRICTION, mass=MASS,
-                             damping=DAMPING, nthread=1)
+    plant = batch_plant(make_torque_layer(values(), ROBOT), batch=4, friction=FRICTION, mass=MASS, damping=DAMPING)
     for i in range(4):
-        ref = spec_with(nhsim.load_spec("ddr"), friction=FRICTION[i], mass=MASS[i], damping=DAMPING[i]).compile()
-        got = plant.sim.get_model(i)
+        ref = edited_model(friction=FRICTION[i], mass=MASS[i], damping=DAMPING[i])
+        got = plant.backend.sim.get_model(i)
         for name in dir(ref):
             value = getattr(ref, name, None)
             if not name.startswith("_") and isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
                 np.testing.assert_array_equal(getattr(got, name), value, err_msg=f"{name}, model {i}")
-        assert plant.row_params(i).m == pytest.approx(MASS[i] + 1.0, abs=1e-12)  # chassis + two 0.5 kg wheels
-        assert plant.row_params(i).damping == DAMPING[i]
+        row = describe("ddr", got).params
+        assert row.m == pytest.approx(MASS[i] + 1.0, abs=1e-12)  # chassis + two 0.5 kg wheels
+        assert row.damping == DAMPING[i]
+        assert plant.edits["mass"][i] == MASS[i] and plant.edits["damping"][i] == DAMPING[i]
 
 
 def wheel_contact_friction(sim: mujoco.batch.Batch, i: int) -> list[float]:
@@ -99,13 +112,13 @@ def test_swept_friction_is_the_friction_at_the_wheel_floor_contact():
     contacts MuJoCo builds (mjContact.friction, both wheels) carry the swept value exactly,
     for the scene as shipped (floor outranks wheels) and for a scene where wheels and floor
     tie. Negative control: lowering only the wheel geoms' friction changes nothing here."""
-    assert friction_geoms(MODEL) == (FLOOR,)
+    assert friction_geoms(MODEL, ROBOT.roles) == (FLOOR,)
     layer = make_torque_layer(values(), ROBOT)
     mus = [0.05, 0.4, 1.3]
-    plant = BatchMujocoPlant(MODEL, layer, batch=3, friction=mus, nthread=1)
+    plant = batch_plant(layer, batch=3, friction=mus)
     plant.reset(np.zeros((3, 3)), SCENARIO.planner(values()))
     for i, mu in enumerate(mus):
-        assert wheel_contact_friction(plant.sim, i) == [mu, mu]
+        assert wheel_contact_friction(plant.backend.sim, i) == [mu, mu]
     # The pitfall: the wheels' own friction loses to the floor's priority.
     pitfall = mujoco.batch.Batch(MODEL, nsim=1, nthread=1)
     for name in WHEEL_GEOMS:
@@ -117,11 +130,11 @@ def test_swept_friction_is_the_friction_at_the_wheel_floor_contact():
         spec.geom(name).priority = spec.geom(FLOOR).priority
         spec.geom(name).friction = [1.0, 0.005, 0.0001]
     tied = spec.compile()
-    assert friction_geoms(tied) == (FLOOR, *WHEEL_GEOMS)
-    plant = BatchMujocoPlant(tied, layer, batch=2, friction=[0.05, 0.5], nthread=1)
+    assert friction_geoms(tied, ROBOT.roles) == (FLOOR, *WHEEL_GEOMS)
+    plant = MujocoPlant(describe("ddr", tied), layer, batch=2, edits=ModelEdits(friction=[0.05, 0.5]), nthread=1)
     plant.reset(np.zeros((2, 3)), SCENARIO.planner(values()))
-    assert wheel_contact_friction(plant.sim, 0) == [0.05, 0.05]
-    assert wheel_contact_friction(plant.sim, 1) == [0.5, 0.5]
+    assert wheel_contact_friction(plant.backend.sim, 0) == [0.05, 0.05]
+    assert wheel_contact_friction(plant.backend.sim, 1) == [0.5, 0.5]
 
 
 def test_diverging_robot_is_recorded_and_the_others_go_on():
@@ -137,7 +150,7 @@ def test_diverging_robot_is_recorded_and_the_others_go_on():
     assert plant.failures[0] is None and plant.failures[2] is None
     for i, m in ((0, 8.0), (2, 9.0)):
         ref = single_run(vals, duration=0.5, fast=True, mass=m)
-        np.testing.assert_array_equal(batch["pose"][:, i], ref["pose"][:, 0])
+        np.testing.assert_array_equal(batch["q"][:, i], ref["q"][:, 0])
 
 
 def test_bad_arguments_are_one_line_value_errors():
@@ -147,7 +160,7 @@ def test_bad_arguments_are_one_line_value_errors():
                           ({"batch": 1, "mass": [float("nan")]}, "mass must be"),
                           ({"batch": 1, "damping": [-0.1]}, "damping must be"), ({"batch": 1, "nthread": -1}, "nthread")):
         with pytest.raises(ValueError, match=words):
-            BatchMujocoPlant(MODEL, layer, **kwargs)
-    plant = BatchMujocoPlant(MODEL, layer, batch=2, nthread=1)
-    with pytest.raises(ValueError, match="start poses"):
+            batch_plant(layer, **kwargs)
+    plant = batch_plant(layer, batch=2)
+    with pytest.raises(ValueError, match="3 start configurations for a batch of 2"):
         plant.reset(np.zeros((3, 3)), SCENARIO.planner(values()))

@@ -12,15 +12,18 @@ import pytest
 
 import nhsim
 from controllers.car_planners import CarFlatness, CarPlanner, car_sinusoid_plan
-from controllers.car_torque import RearLinearizing, RearSpeedPID
+from controllers import GtBLinearizing, JointRatePID
 from controllers.chained import integrate_chain
 from controllers.sinusoids import steer_chain
 from nhsim import kinematics as kin
 from nhsim import kinematics_car as kc
-from nhsim.car import CarMujocoPlant, _CarView, car_params
+from nhsim.car import car_named, car_params
 from nhsim.loop import simulate
+from nhsim.plants import MujocoPlant
+from nhsim.robots import Views, describe
 
 MODEL = nhsim.load_model("car")
+ROBOT = describe("car", MODEL)
 P = car_params(MODEL)
 RNG = np.random.default_rng(11)
 
@@ -154,11 +157,11 @@ def test_reduced_inertia_GtMG_matches_the_documented_parameters():
     each centre of mass, yaw with the chassis, wheel spin, knuckles and servo about the steering
     axis). Exact up to the file's rounding of the polynomial (1e-9 relative)."""
     data = mujoco.MjData(MODEL)
-    view = _CarView(MODEL, data, P)
+    access = ROBOT.attach(Views(data, batch=False, model=MODEL))
     for th, phi in ((0.0, 0.0), (0.7, 0.3), (-1.2, -0.4), (2.5, 0.15)):
-        view.place(np.array([0.3, -0.2, th, phi]))
+        access.place(np.array([[0.3, -0.2, th, phi]]))
         mujoco.mj_forward(MODEL, data)
-        G, _ = view.embedding(th, phi, 0.0, 0.0)
+        G = access.dynamics(np.array([[0.3, -0.2, th, phi]]), np.zeros((1, 2))).G[0]
         M = np.zeros((MODEL.nv, MODEL.nv))
         mujoco.mj_fullM(MODEL, data, M)
         np.testing.assert_allclose(G.T @ M @ G, reduced_inertia(phi), rtol=1e-9, atol=1e-12)
@@ -172,17 +175,17 @@ def test_drive_torque_accelerates_as_the_reduced_model(phi, tau):
     Tolerance 1 %: the soft contact's creep is the only effect outside the model; measured 0.05 %."""
     model = nhsim.load_model("car", friction=2.0)
     data = mujoco.MjData(model)
-    view = _CarView(model, data, P)
-    view.place(np.array([0.0, 0.0, 0.0, phi]))
+    access = describe("car", model).attach(Views(data, batch=False, model=model))
+    access.place(np.array([[0.0, 0.0, 0.0, phi]]))
     mujoco.mj_forward(model, data)
     for _ in range(150):  # settle on the soft contacts
         mujoco.mj_step(model, data)
     speeds = {}
     for k in range(1, 101):
-        view.motor_ctrl[0][0] = view.motor_ctrl[1][0] = tau
+        access.apply(np.array([[tau]]))
         mujoco.mj_step(model, data)
         if k in (40, 100):
-            speeds[k] = view.read(0.0)[4]
+            speeds[k] = access.read(np.zeros(1))[1][0, 0]
     measured = (speeds[100] - speeds[40]) / (60 * model.opt.timestep)
     rho, _ = kc.wheel_rates(np.array(phi), L=L, c=C, r=R)
     v = 0.5 * (speeds[40] + speeds[100])
@@ -246,18 +249,19 @@ def test_steering_servo_enforces_its_rate_and_angle_limits():
     ctrl); lag within 2 % after 60 ms (the servo's 150 rad/s, 0.7-damped transient has decayed to
     e^-6; measured 1e-5); settled phi within 1e-6 rad (measured 2e-9)."""
     data = mujoco.MjData(MODEL)
-    view = _CarView(MODEL, data, P)
     mujoco.mj_forward(MODEL, data)
-    view.servo.ctrl[0] = 10.0
+    servo, steer = data.actuator("steering_servo"), data.joint("steering")
+    setpoint = lambda: float(data.act[MODEL.actuator("steering_servo").actadr[0]])  # noqa: E731
+    servo.ctrl = 10.0
     for _ in range(30):  # 60 ms: the lag has settled, the setpoint is at 0.192 rad
         mujoco.mj_step(MODEL, data)
-    assert view.servo_act[0] == pytest.approx(3.2 * data.time, abs=1e-9)
-    lag = (view.servo_act[0] - view.steer_qpos[0]) / 3.2
+    assert setpoint() == pytest.approx(3.2 * data.time, abs=1e-9)
+    lag = (setpoint() - steer.qpos[0]) / 3.2
     assert lag == pytest.approx(0.05 / 6.0, rel=0.02)
     for _ in range(500):
         mujoco.mj_step(MODEL, data)
-    assert view.servo_act[0] == pytest.approx(P.steer_limit, abs=1e-12)
-    assert view.steer_qpos[0] == pytest.approx(P.steer_limit, abs=1e-6)
+    assert setpoint() == pytest.approx(P.steer_limit, abs=1e-12)
+    assert steer.qpos[0] == pytest.approx(P.steer_limit, abs=1e-6)
 
 
 @pytest.mark.parametrize("phi", [-0.4, 0.25])
@@ -266,13 +270,13 @@ def test_knuckles_hold_the_ackermann_angles(phi):
     violation: 1e-13 rad measured, bound 1e-8), hence at exact Ackermann angles within the
     polynomial's fit error (1.5e-4 rad)."""
     data = mujoco.MjData(MODEL)
-    view = _CarView(MODEL, data, P)
-    view.place(np.array([0.0, 0.0, 0.0, phi]))
+    access = ROBOT.attach(Views(data, batch=False, model=MODEL))
+    access.place(np.array([[0.0, 0.0, 0.0, phi]]))
     mujoco.mj_forward(MODEL, data)
     for _ in range(200):
         mujoco.mj_step(MODEL, data)
-    knuckles = np.array([q.item() for q in view.knuckle_qpos])
-    phi_now = np.array(view.steer_qpos[0])
+    knuckles = np.array([data.joint(n).qpos[0] for n in ("front_right_steer", "front_left_steer")])
+    phi_now = np.array(data.joint("steering").qpos[0])
     np.testing.assert_allclose(knuckles, P.knuckle_angles(phi_now), atol=1e-8)
     np.testing.assert_allclose(knuckles, kc.ackermann_angles(phi_now, L=L, c=C), atol=1.5e-4)
 
@@ -370,12 +374,13 @@ class Ramp(CarPlanner):
 
 
 def drive(layer, planner, duration, start):
-    plant = CarMujocoPlant(MODEL, layer)
-    return simulate(plant, planner, start=np.array([start]), duration=duration, period=0.01)
+    plant = MujocoPlant(ROBOT, layer)
+    return car_named(simulate(plant, planner, start=np.array([start]), duration=duration, period=0.01))
 
 
 def pid():
-    return RearSpeedPID(r=P.r, torque_limit=P.torque_limit, kp=0.15, ki=3.0, damping=P.damping)
+    return JointRatePID(targets=ROBOT.joint_rate_cmd, channels=1, torque_limit=P.torque_limit, kp=0.15, ki=3.0,
+                        damping=P.damping)
 
 
 def test_steady_turn_is_the_kinematic_car():
@@ -400,7 +405,7 @@ def test_linearizing_drive_layer_tracks_a_ramp():
     command is held per 10 ms period (a staircase whose mean lags the ramp by half a period), so
     the error stays near 0.5 x 0.005 = 2.5 mm/s (measured 2.1 mm/s); a rate-K loop without the
     feedforward of v_d' would lag by a/K = 25 mm/s. Bound 3.5 mm/s after 0.3 s."""
-    traj = drive(RearLinearizing(torque_limit=P.torque_limit, gain=20.0), Ramp(0.5), 1.2, (0, 0, 0, 0))
+    traj = drive(GtBLinearizing(torque_limit=P.torque_limit, gain=20.0, driven=(0,)), Ramp(0.5), 1.2, (0, 0, 0, 0))
     t, v = traj["t"], traj["velocity"][:, 0, 0]
     late = t > 0.3
     assert np.abs(v[late] - 0.5 * t[late]).max() < 3.5e-3
@@ -466,7 +471,7 @@ def test_physics_runs_are_deterministic_and_batch_independent():
 
 
 def test_plant_refuses_bad_starts():
-    plant = CarMujocoPlant(MODEL, pid(), batch=2)
+    plant = MujocoPlant(ROBOT, pid(), batch=2)
     with pytest.raises(ValueError, match="3 start configurations for a batch of 2"):
         plant.reset(np.zeros((3, 4)), Hold(0.0))
     with pytest.raises(ValueError, match="within the servo"):

@@ -8,8 +8,9 @@ import nhsim
 from controllers.base import Planner
 from nhsim import kinematics as kin
 from nhsim.models import ROBOTS
-from nhsim.plants import MujocoPlant, _DDRView
+from nhsim.plants import MujocoPlant
 from nhsim.robot import ddr_params
+from nhsim.robots import Views, describe
 
 
 def settle(model, data, seconds=0.3):
@@ -30,15 +31,14 @@ def test_wheel_accelerations_match_eq_14_31(tau):
     Mw = kin.ddr_wheel_inertia(m=p.m, J=p.J, r=p.r, b=p.b, wheel_spin_inertia=p.wheel_spin_inertia)
     data = mujoco.MjData(model)
     settle(model, data)
-    view = _DDRView(model, data)
     samples = {}
     t0 = data.time
     while data.time - t0 < 0.2 + 1e-9:
-        view.ctrl[0][0], view.ctrl[1][0] = tau
+        data.actuator("right_motor").ctrl, data.actuator("left_motor").ctrl = tau
         mujoco.mj_step(model, data)
         k = round((data.time - t0) / model.opt.timestep)
         if k in (40, 100):
-            samples[k] = view.wheel_speeds()
+            samples[k] = np.array([data.joint("right_wheel").qvel[0], data.joint("left_wheel").qvel[0]])
     w1, w2 = samples[40], samples[100]
     measured = (w2 - w1) / (60 * model.opt.timestep)
     predicted = np.linalg.solve(Mw, np.asarray(tau) - p.damping * 0.5 * (w1 + w2))
@@ -55,8 +55,9 @@ def test_reduced_inertia_GtMG_matches_eq_14_31():
     p = ddr_params(model)
     data = mujoco.MjData(model)
     settle(model, data)
-    view = _DDRView(model, data)
-    M, _, _, G, _ = view.dynamics(p, 0.0, np.zeros(2))
+    access = describe("ddr", model).attach(Views(data, batch=False))
+    dyn = access.dynamics(np.zeros((1, 3)), np.zeros((1, 2)))
+    M, G = dyn.mass_matrix[0], dyn.G[0]
     # Columns of G are for u = [v, omega]; wheel speeds map to u by the wheel kinematics.
     T = kin.wheels_to_unicycle(np.eye(2), r=p.r, b=p.b).T  # u = T @ [wR, wL]
     Gw = G @ T
@@ -155,26 +156,32 @@ def test_contact_rolls_not_skates():
 
 def test_plant_refuses_mismatched_batch():
     model = nhsim.load_model("ddr")
-    from controllers.wheel_pid import WheelSpeedPID
+    from controllers import JointRatePID
 
-    plant = MujocoPlant(model, WheelSpeedPID(r=0.1, b=0.1, torque_limit=1.0), batch=2)
-    with pytest.raises(ValueError, match="3 start poses for a batch of 2"):
+    robot = describe("ddr", model)
+    plant = MujocoPlant(robot, JointRatePID(targets=robot.joint_rate_cmd, channels=2, torque_limit=1.0), batch=2)
+    with pytest.raises(ValueError, match="3 start configurations for a batch of 2"):
         plant.reset(np.zeros((3, 3)), Circle())
 
 
 def test_recorded_slips_follow_the_ideal_model_formulas():
-    """The plant computes slips in floats on its hot path; at random states they must equal the
-    one ideal model's A(q) q' (kinematics.lateral_velocity) and r w - (v +- b omega), to rounding."""
+    """The accessor's slips, read from qpos and qvel, equal the one ideal model's A(q) q'
+    (kinematics.lateral_velocity) and r w - (v +- b omega) at random states, to rounding."""
     model = nhsim.load_model("ddr")
     p = ddr_params(model)
     data = mujoco.MjData(model)
-    view = _DDRView(model, data, p)
+    access = describe("ddr", model).attach(Views(data, batch=False))
     rng = np.random.default_rng(11)
     for _ in range(20):
         yaw = rng.uniform(-np.pi, np.pi)
-        view.root_qpos[:] = [*rng.normal(size=3), np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        data.joint("root").qpos = [*rng.normal(size=3), np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         data.qvel[:] = rng.normal(size=model.nv)
-        x, y, theta, w_r, w_l, v, om, vx, vy, _, _, lateral, slip_r, slip_l = view.read(yaw)
+        q, u = access.read(np.array([yaw]))
+        extras = access.sample(q, u)
+        (x, y, theta), (v, om) = q[0], u[0]
+        vx, vy = data.joint("root").qvel[:2]
+        w_r, w_l = data.joint("right_wheel").qvel[0], data.joint("left_wheel").qvel[0]
+        lateral, (slip_r, slip_l) = extras["lateral_slip"][0], extras["wheel_slip"][0]
         assert theta == pytest.approx(yaw, abs=1e-12)
         assert lateral == pytest.approx(float(kin.lateral_velocity(np.array([x, y, theta]), np.array([vx, vy]))), abs=1e-12)
         assert v == pytest.approx(np.cos(yaw) * vx + np.sin(yaw) * vy, abs=1e-12)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from nhsim.car import CarIdealPlant, car_params
+from nhsim.car import car_params
+from nhsim.robots import describe
 from nhsim.disk import DiskIdealPlant, disk_params
 from nhsim.errors import SimulationError
 from nhsim.integrate import DenseIntegrator
@@ -11,7 +12,6 @@ from nhsim.loop import simulate
 from nhsim.models import load_model
 from nhsim.params import resolve
 from nhsim.plants import IdealPlant
-from nhsim.robot import ddr_params
 from nhsim.scenarios import get_scenario
 
 TOL = dict(rtol=1e-11, atol=1e-12)
@@ -60,14 +60,14 @@ def test_a_batch_row_is_the_single_run_bit_for_bit(robot):
     if robot == "ddr":
         spec, values = _values("ddr-polar")
         model = load_model("ddr")
-        make = lambda: IdealPlant(ddr_params(model), model=model)
+        make = lambda: IdealPlant(describe("ddr", model))
         starts = np.array([[-1.0, 0.5, 0.3], [0.8, -0.6, 2.0], [0.2, 1.1, -1.0]])
     elif robot == "car":
         spec, values = _values("car-flatness")
         model = load_model("car")
         params = car_params(model)
         values = {**values, "L": params.L}
-        make = lambda: CarIdealPlant(params, model=model)
+        make = lambda: IdealPlant(describe("car", model))
         starts = np.array([[0.0, 0.0, 0.0, 0.0], [0.1, -0.2, 0.1, 0.05], [-0.3, 0.1, -0.2, -0.1]])
     else:
         spec, values = _values("disk-polar")

@@ -1,0 +1,155 @@
+"""Model parameters set by name, with one meaning on an ``MjSpec`` and on a ``mujoco.batch.Batch``.
+
+``friction`` is the sliding friction in effect at the wheel-floor contact, ``mass`` the chassis
+mass (its inertia scaled with it: same shape, uniform density), ``damping`` the viscous damping c
+of each wheel joint (Eq. 14.31). Which elements they touch comes from the robot's
+:class:`nhsim.robots.base.Roles`, so a model compiled from an edited spec is, field for field,
+the batch's model of that simulation (tested).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+__all__ = ["MODEL_PARAMS", "ModelEdits", "check_model_value", "friction_geoms"]
+
+# Model parameters a sweep can set per simulation: name -> (unit, meaning, smallest allowed, strict).
+MODEL_PARAMS = {
+    "friction": ("", "sliding friction coefficient in effect at the wheel-floor contact", 0.0, True),
+    "mass": ("kg", "chassis mass; its inertia scales with it (same shape, uniform density)", 0.0, True),
+    "damping": ("N m s/rad", "viscous damping c of each wheel joint (Eq. 14.31)", 0.0, False),
+}
+
+
+def check_model_value(name: str, value: Any) -> float:
+    """Validates one value of a model parameter; raises ValueError with the allowed range."""
+    if name not in MODEL_PARAMS:
+        raise ValueError(f"unknown model parameter {name!r}; choose one of: {', '.join(MODEL_PARAMS)}")
+    unit, _, minimum, strict = MODEL_PARAMS[name]
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value) or (value <= minimum if strict else value < minimum):
+        bound = ">" if strict else ">="
+        raise ValueError(f"{name} must be a finite number {bound} {minimum:g} {unit}".rstrip() + f", got {value!r}")
+    return value
+
+
+def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
+    """The geoms whose friction is the friction in effect at the wheel-floor contacts.
+
+    MuJoCo combines two geoms' friction by the higher ``priority``, and by element-wise maximum
+    at equal priority. Setting only the losing geom's friction changes nothing, so an edit sets
+    the floor when it outranks the wheels, the wheels when they outrank it, and all of them at a
+    tie (the maximum of equal values is the value).
+
+    Args:
+      model: The compiled model.
+      roles: The robot's :class:`nhsim.robots.base.Roles`.
+
+    Raises:
+      ValueError: the robot has no floor, an explicit contact ``<pair>`` between floor and wheel
+        decides instead, or the wheels disagree in priority.
+    """
+    if roles.floor is None:
+        raise ValueError("this robot has no floor contact: friction does not apply to it")
+    floor = model.geom(roles.floor)
+    wheels = [model.geom(n) for n in roles.wheel_geoms]
+    ids = {floor.id, *(w.id for w in wheels)}
+    for k in range(model.npair):
+        if {int(model.pair_geom1[k]), int(model.pair_geom2[k])} <= ids:
+            raise ValueError("an explicit contact <pair> sets the wheel-floor friction; edits set geom friction")
+    priorities = {int(w.priority[0]) for w in wheels}
+    if len(priorities) != 1:
+        raise ValueError("the wheel geoms have different priorities; give them the same one")
+    wheel, floor_priority = priorities.pop(), int(floor.priority[0])
+    if floor_priority > wheel:
+        return (roles.floor,)
+    if wheel > floor_priority:
+        return tuple(roles.wheel_geoms)
+    return (roles.floor, *roles.wheel_geoms)
+
+
+def _column(name: str, values, size: int) -> np.ndarray | None:
+    if values is None:
+        return None
+    if np.ndim(values) == 0:
+        values = [values] * size
+    values = np.asarray(values, dtype=float).reshape(-1)
+    if values.shape != (size,):
+        raise ValueError(f"{name} needs one value per simulation ({size}), got {values.size}")
+    return np.array([check_model_value(name, v) for v in values])
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelEdits:
+    """Model parameters to set; None leaves the model's value.
+
+    Attributes:
+      friction: Friction coefficient at the wheel-floor contact (see :func:`friction_geoms`); a
+        number, or (B,) numbers for a batch.
+      mass: Chassis mass (kg); the chassis inertia is scaled by the same factor.
+      damping: Viscous damping of each wheel joint (N m s/rad).
+    """
+
+    friction: Any = None
+    mass: Any = None
+    damping: Any = None
+
+    def apply_spec(self, robot_roles, spec: mujoco.MjSpec) -> mujoco.MjSpec:
+        """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it."""
+        roles = robot_roles
+        if self.friction is not None:
+            friction = check_model_value("friction", self.friction)
+            for name in friction_geoms(spec.compile(), roles):
+                geom = spec.geom(name)
+                geom.friction = [friction, geom.friction[1], geom.friction[2]]
+        if self.mass is not None:
+            mass = check_model_value("mass", self.mass)
+            body = spec.body(roles.chassis)
+            scale = mass / body.mass
+            body.mass, body.inertia = mass, np.asarray(body.inertia) * scale
+        if self.damping is not None:
+            damping = check_model_value("damping", self.damping)
+            for name in roles.wheel_joints:
+                joint = spec.joint(name)
+                joint.damping = [damping, *joint.damping[1:]]
+        return spec
+
+    def apply_batch(self, robot, sim) -> dict[str, np.ndarray]:
+        """Sets the edits per simulation on a ``mujoco.batch.Batch`` of the robot's model.
+
+        Returns:
+          The values in effect, (B,) each: "friction", "mass" (the chassis'), "damping".
+        """
+        size, m, roles = sim.nsim, robot.model, robot.roles
+        friction, mass, damping = (_column(n, v, size) for n, v in
+                                   (("friction", self.friction), ("mass", self.mass), ("damping", self.damping)))
+        if friction is not None:
+            for name in friction_geoms(m, roles):
+                values = np.tile(m.geom(name).friction, (size, 1))
+                values[:, 0] = friction
+                sim.geom(name).friction = values
+        if mass is not None:
+            body = m.body(roles.chassis)
+            sim.body(roles.chassis).mass = mass[:, None]
+            sim.body(roles.chassis).inertia = body.inertia[None, :] * (mass / body.mass[0])[:, None]
+        if damping is not None:
+            for name in roles.wheel_joints:
+                sim.joint(name).damping = damping[:, None]
+        if mass is not None or damping is not None:
+            sim.set_const()  # invweight0 and the other constants the mass enters
+        out = {}
+        if roles.floor is not None:
+            geoms = friction_geoms(m, roles)
+            out["friction"] = np.array(sim.geom(geoms[0]).friction[:, 0]) if friction is None else friction
+        out["mass"] = np.full(size, m.body(roles.chassis).mass[0]) if mass is None else mass
+        wheel_damping = float(np.ravel(m.joint(roles.wheel_joints[0]).damping)[0])
+        out["damping"] = np.full(size, wheel_damping) if damping is None else damping
+        return out

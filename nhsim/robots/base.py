@@ -1,0 +1,276 @@
+"""What every robot description provides, and the state every torque layer reads.
+
+A :class:`Robot` is the only robot-specific code under the stack: it names its elements by role,
+reads its parameters from the compiled model and gives the chapter's kinematics (q' = G(q) u for
+the ideal plant, the no-slip joint rates, the embedding of G into MuJoCo's velocities). The
+plants, the torque layers, the loop and the recorder are written once over it.
+
+On physics a robot works through an :class:`Accessor`: named (B, ...) views into a backend's
+state (one ``MjData`` or a ``mujoco.batch.Batch``), from which it reads the state with the same
+arithmetic on either backend, so a batch row equals a single run bit for bit.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any
+
+import mujoco
+import numpy as np
+
+__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Roles:
+    """A robot's model elements by role, as model edits need them.
+
+    Attributes:
+      chassis: The body whose mass ``mass`` sets (its inertia scaled with it).
+      wheel_joints: The joints whose damping ``damping`` sets.
+      wheel_geoms: The collision geoms that touch the floor and roll.
+      floor: The floor geom (None for a scene without one).
+    """
+
+    chassis: str
+    wheel_joints: tuple[str, ...]
+    wheel_geoms: tuple[str, ...]
+    floor: str | None = "floor"
+
+
+@dataclasses.dataclass
+class Dynamics:
+    """MuJoCo's equations of motion at the current state, for a batch of B robots (what a linearizing
+    torque layer reads).
+
+    Attributes:
+      mass_matrix: (B, nv, nv) M(q).
+      bias: (B, nv) C = qfrc_bias - qfrc_passive (Coriolis, gravity, joint damping).
+      actuator_moment: (B, nv, k) B(q) A: the moment arms of the robot's k torque channels (a channel
+        that drives several actuators, as the car's rear drive, sums their columns).
+      G: (B, nv, m) the no-slip embedding of the robot's m inputs u over all joints.
+      Gdot_u: (B, nv) (dG/dt) u along the motion.
+    """
+
+    mass_matrix: np.ndarray
+    bias: np.ndarray
+    actuator_moment: np.ndarray
+    G: np.ndarray
+    Gdot_u: np.ndarray
+
+
+@dataclasses.dataclass
+class RobotState:
+    """What a torque layer may read about a batch of B robots.
+
+    Attributes:
+      t: Time (s).
+      q: (B, n) configuration in the chapter's coordinates (the DDR's [x, y, theta]).
+      u: (B, m) measured reduced velocity (the DDR's [v, omega]).
+      joint_rate: (B, k) the joint rates a rate loop tracks, one per torque channel (rad/s).
+      dynamics: :class:`Dynamics`, filled only for a layer with ``needs_dynamics``.
+    """
+
+    t: float
+    q: np.ndarray
+    u: np.ndarray
+    joint_rate: np.ndarray
+    dynamics: Dynamics | None = None
+
+    # The DDR's names for the same fields.
+    @property
+    def pose(self) -> np.ndarray:
+        return self.q
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.u
+
+    @property
+    def wheel_speeds(self) -> np.ndarray:
+        return self.joint_rate
+
+
+class Views:
+    """Named (B, ...) live views into a backend's state, the same for one MjData and for a batch.
+
+    ``views.joint(name).qpos`` is (B, nqpos), ``views.field("qvel")`` (B, nv), on either backend.
+    """
+
+    def __init__(self, source: Any, *, batch: bool, model: mujoco.MjModel | None = None):
+        self._source, self._batch, self._model = source, batch, model
+
+    def _rows(self, element):
+        return element if self._batch else _Rows(element)
+
+    def joint(self, name: str):
+        return self._rows(self._source.joint(name))
+
+    def body(self, name: str):
+        return self._rows(self._source.body(name))
+
+    def actuator(self, name: str):
+        return self._rows(self._source.actuator(name))
+
+    def sensor(self, name: str):
+        return self._rows(self._source.sensor(name))
+
+    def field(self, name: str) -> np.ndarray:
+        return self._source.bind(name) if self._batch else getattr(self._source, name)[None]
+
+    def velocity_stage(self) -> None:
+        """Recomputes the position- and velocity-dependent fields and sensors at the current state
+        (as mj_step1 does; the next step recomputes them anyway)."""
+        if self._batch:
+            self._source.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
+            return
+        m, d = self._model, self._source
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_sensorVel(m, d)
+
+
+class _Rows:
+    """One MjData element's fields as (1, ...) views (a batch of one)."""
+
+    def __init__(self, element):
+        self._element = element
+
+    def __getattr__(self, name):
+        return getattr(self._element, name)[None]
+
+
+class Accessor(abc.ABC):
+    """A robot's named access to a backend's state; created by :meth:`Robot.attach`.
+
+    Args:
+      robot: The description.
+      views: The backend's :class:`Views`.
+    """
+
+    def __init__(self, robot: "Robot", views: Views):
+        self.robot, self.views = robot, views
+
+    @abc.abstractmethod
+    def place(self, q: np.ndarray) -> None:
+        """Puts the robots at rest at (B, n) configurations q (after a reset; before mj_forward)."""
+
+    @abc.abstractmethod
+    def read(self, theta_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q (B, n), u (B, m)) from qpos and qvel; the heading unwrapped next to ``theta_prev`` (B,)."""
+
+    @abc.abstractmethod
+    def joint_rate(self) -> np.ndarray:
+        """(B, k) the measured joint rates of the torque channels (rad/s)."""
+
+    @abc.abstractmethod
+    def dynamics(self, q: np.ndarray, u: np.ndarray) -> Dynamics:
+        """M, C, B A, G and Gdot u at the current state (valid after the velocity stage)."""
+
+    @abc.abstractmethod
+    def apply(self, effort: np.ndarray) -> None:
+        """Writes (B, k) channel efforts to the actuators' ctrl."""
+
+    def command(self, u_cmd: np.ndarray) -> None:
+        """Hands the planner's new command (B, m) to actuators that take it directly (a servo)."""
+        del u_cmd
+
+    @abc.abstractmethod
+    def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
+        """The robot's own recorded arrays at the end of a period (slips, joint angles), each (B, ...),
+        at the state (q, u) just read, with the command u_cmd held from now on."""
+
+
+class Robot(abc.ABC):
+    """A robot description: everything that differs between robots, declared once.
+
+    Attributes:
+      name: The robot's name (``models/<name>/``).
+      model: The compiled model it was read from.
+      params: Its physical parameters, read from the model.
+      n: Configuration dimension of the chapter's model.
+      m: Number of inputs u.
+      channels: Number of torque channels k (what a torque layer outputs).
+      heading: Index of the heading angle in q (kept continuous on physics).
+      roles: Element names by role, for model edits (:class:`nhsim.edits.ModelEdits`).
+    """
+
+    name: str
+    n: int
+    m: int = 2
+    channels: int = 2
+    heading: int = 2
+    roles: "Roles"
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.params = self.read_params(model)
+
+    @abc.abstractmethod
+    def read_params(self, model: mujoco.MjModel) -> Any:
+        """The robot's parameters from a compiled model (by element name)."""
+
+    # -- the chapter's ideal model ---------------------------------------------------------------
+
+    @abc.abstractmethod
+    def rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """q' = G(q) u: (B, n) rates for (B, n) configurations and (B, m) inputs."""
+
+    @abc.abstractmethod
+    def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
+        """(B, k) joint rates of the torque channels that realize (B, m) u without slip (the rate
+        loop's targets, rad/s)."""
+
+    def joint_angle_rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(B, j) rates of the joint angles the ideal plant integrates (odometry, rendering)."""
+        del q
+        return self.joint_rate_cmd(u)
+
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
+        """The robot's own recorded arrays (B, ...) on the ideal plant (no slip), named as on physics."""
+        del q, u, joint_angle
+        return {}
+
+    @abc.abstractmethod
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
+        """(B, nq) the model's configuration for (B, n) q and (B, j) joint angles (for rendering)."""
+
+    # -- physics ---------------------------------------------------------------------------------
+
+    @property
+    @abc.abstractmethod
+    def torque_limit(self) -> np.ndarray:
+        """(k,) each channel's symmetric effort limit."""
+
+    @property
+    def rate_damping(self) -> np.ndarray:
+        """(k,) viscous damping of each channel's joint (N m s/rad), which a rate loop feeds forward."""
+        return np.zeros(self.channels)
+
+    driven: tuple[int, ...] | None = None  # the inputs the torque channels realize (None: all)
+
+    def pid_gains(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The rate loop's kp, ki, kd (each one number or k) from a scenario's resolved values."""
+        return {"kp": values["kp_w"], "ki": values["ki_w"], "kd": values["kd_w"]}
+
+    def fl_gains(self, values: dict[str, Any]) -> tuple[float, ...]:
+        """The linearizing layer's rates K (1/s), one per driven input."""
+        return (values["k_fl"],) * (self.m if self.driven is None else len(self.driven))
+
+    @abc.abstractmethod
+    def attach(self, views: Views) -> Accessor:
+        """Named access to a backend's state."""
+
+    def check_physics_start(self, start: np.ndarray) -> None:
+        """Raises ValueError for start configurations the model cannot take (beyond a joint limit)."""
+        del start
+
+    def check_start(self, start: np.ndarray) -> np.ndarray:
+        """(B, n) finite start configurations, or ValueError."""
+        start = np.atleast_2d(np.asarray(start, dtype=float))
+        if start.ndim != 2 or start.shape[1] != self.n or not np.all(np.isfinite(start)):
+            raise ValueError(f"{self.name} start configurations are (B, {self.n}) finite numbers, "
+                             f"got shape {start.shape}")
+        return start
