@@ -10,16 +10,19 @@ import pytest
 import nhsim
 from controllers.base import Planner
 from controllers.disk_planners import DiskSinusoids
-from controllers.disk_torque import DiskLinearizing, DiskRatePID
+from controllers import GtBLinearizing, JointRatePID
 from nhsim import kinematics as kin
 from nhsim import kinematics_disk as kd
 from nhsim.cli import main
-from nhsim.disk import DiskMujocoPlant, DiskState, disk_params
+from nhsim.disk import disk_params
+from nhsim.plants import MujocoPlant
+from nhsim.robots import RobotState, describe
 from nhsim.disk_scenarios import DISK_RADIUS, FEASIBLE_TIMING
 from nhsim.loop import simulate
 
 MODEL = nhsim.load_model("disk")
 P = disk_params(MODEL)
+ROBOT = describe("disk", MODEL)
 
 
 class Constant(Planner):
@@ -38,13 +41,16 @@ class Ramp(Planner):
         return np.tile(self.a * t, (len(pose), 1))
 
 
-def pid(**kw):
-    return DiskRatePID(r=P.r, torque_limit=P.torque_limit, damping=P.damping, **kw)
+def pid(*, kp=(1.2, 0.2), ki=(12.0, 2.0), kd=0.0):
+    return JointRatePID(targets=ROBOT.joint_rate_cmd, channels=2, torque_limit=P.torque_limit, damping=P.damping,
+                        kp=kp, ki=ki, kd=(kd, 0.0))
 
 
 def drive(layer, planner, duration, *, model=MODEL, start=(0.0, 0.0, 0.0, 0.0), batch=1):
-    plant = DiskMujocoPlant(model, layer, batch=batch)
-    return simulate(plant, planner, start=np.tile(start, (batch, 1)), duration=duration, period=0.01)
+    plant = MujocoPlant(describe("disk", model), layer, batch=batch)
+    out = simulate(plant, planner, start=np.tile(start, (batch, 1)), duration=duration, period=0.01)
+    out["velocity"] = out["u"]
+    return out
 
 
 # --- the model -------------------------------------------------------------------------------
@@ -77,14 +83,14 @@ def test_reduced_inertia_GtMG_matches_the_documented_parameters():
     """G^T M G from mj_fullM equals diag(m + Is/r^2, It) at random states; G^T B = diag(1/r, 1),
     G^T M Gdot u = 0. Exact to 1e-12: the centre of mass is the disk centre."""
     rng = np.random.default_rng(11)
-    plant = DiskMujocoPlant(MODEL, pid())
+    plant = MujocoPlant(ROBOT, pid())
     d = plant.datas[0]
     expected = kd.disk_reduced_inertia(m=2.0, spin_inertia=0.0225, diameter_inertia=0.0114, r=0.15)
     for _ in range(4):
         d.qpos[:] = [*rng.normal(size=2), 0.0, *rng.uniform(-np.pi, np.pi, size=2)]
         d.qvel[:] = rng.normal(size=MODEL.nv)
         mujoco.mj_forward(MODEL, d)
-        dyn = plant.state(with_dynamics=True).dynamics
+        dyn = plant.access.dynamics(*plant.access.read(np.zeros(1)))
         G, M = dyn.G[0], dyn.mass_matrix[0]
         np.testing.assert_allclose(G.T @ M @ G, expected, rtol=1e-3, atol=1e-12)  # It rounded to 0.0114
         np.testing.assert_allclose(G.T @ M @ G, P.reduced_inertia, rtol=1e-12, atol=1e-15)
@@ -259,7 +265,7 @@ def test_linearizing_achieves_commanded_accelerations():
     """G^T B linearization makes u' = nu: under a ramp command (0.3 m/s^2, 0.4 rad/s^2) the
     measured slopes over 0.5-2 s match within 0.5 % (the residual is the 10 ms sample-and-hold
     of the command rate, as on the DDR), without slip (< 1 mm/s)."""
-    out = drive(DiskLinearizing(torque_limit=P.torque_limit, gain=(20.0, 20.0)), Ramp(0.3, 0.4), 2.0)
+    out = drive(GtBLinearizing(torque_limit=P.torque_limit, gain=(20.0, 20.0)), Ramp(0.3, 0.4), 2.0)
     t, vel = out["t"], out["velocity"][:, 0]
     late = t > 0.5
     slope = np.polyfit(t[late], vel[late], 1)[0]
@@ -268,29 +274,29 @@ def test_linearizing_achieves_commanded_accelerations():
 
 
 def test_layers_saturate_per_motor():
-    state = DiskState(t=0.0, q=np.zeros((1, 4)), velocity=np.zeros((1, 2)), centre_velocity=np.zeros((1, 2)))
+    state = RobotState(t=0.0, q=np.zeros((1, 4)), u=np.zeros((1, 2)), joint_rate=np.zeros((1, 2)))
     np.testing.assert_array_equal(pid().torque(state, np.array([[50.0, -50.0]]), np.zeros((1, 2)), 0.002),
                                   [[1.5, -0.3]])
 
 
-@pytest.mark.parametrize("kw, match", [({"kp": (-1.0, 0.2)}, "kp must be two finite numbers"),
-                                       ({"torque_limit": (1.5,)}, "torque_limit must be two"),
-                                       ({"kd": np.nan}, "kd must be a finite number")])
+@pytest.mark.parametrize("kw, match", [({"kp": (-1.0, 0.2)}, "kp must be one or 2 finite numbers"),
+                                       ({"torque_limit": (1.5, 0.3, 1.0)}, "torque_limit must be one or 2"),
+                                       ({"kd": np.nan}, "kd must be one or 2 finite numbers")])
 def test_pid_rejects_bad_arguments(kw, match):
-    args = {"r": P.r, "torque_limit": P.torque_limit, **kw}
+    args = {"targets": ROBOT.joint_rate_cmd, "channels": 2, "torque_limit": P.torque_limit, **kw}
     with pytest.raises(ValueError, match=match):
-        DiskRatePID(**args)
+        JointRatePID(**args)
 
 
 def test_batch_rows_equal_single_runs():
     """A batch of 3 disks equals 3 single runs bit for bit (same arithmetic, row by row)."""
     starts = np.array([[0.0, 0.0, 0.0, 0.0], [1.0, -2.0, 0.5, 0.3], [-0.5, 0.3, -2.0, -1.0]])
     planner = Ramp(0.2, 0.3)
-    plant = DiskMujocoPlant(MODEL, pid(kd=0.001), batch=3)
+    plant = MujocoPlant(ROBOT, pid(kd=0.001), batch=3)
     batch = simulate(plant, planner, start=starts, duration=0.4, period=0.01)
     for i, s in enumerate(starts):
-        one = simulate(DiskMujocoPlant(MODEL, pid(kd=0.001)), planner, start=s[None], duration=0.4, period=0.01)
-        for key in ("q", "velocity", "torque", "qpos"):
+        one = simulate(MujocoPlant(ROBOT, pid(kd=0.001)), planner, start=s[None], duration=0.4, period=0.01)
+        for key in ("q", "u", "torque", "qpos"):
             np.testing.assert_array_equal(batch[key][:, i], one[key][:, 0])
 
 

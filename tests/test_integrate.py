@@ -5,7 +5,6 @@ import pytest
 
 from nhsim.car import car_params
 from nhsim.robots import describe
-from nhsim.disk import DiskIdealPlant, disk_params
 from nhsim.errors import SimulationError
 from nhsim.integrate import DenseIntegrator
 from nhsim.loop import simulate
@@ -72,7 +71,7 @@ def test_a_batch_row_is_the_single_run_bit_for_bit(robot):
     else:
         spec, values = _values("disk-polar")
         model = load_model("disk")
-        make = lambda: DiskIdealPlant(disk_params(model), model=model)
+        make = lambda: IdealPlant(describe("disk", model))
         starts = np.array([[-0.5, 0.4, 0.2, 0.0], [0.7, -0.3, 1.5, 0.1], [0.1, 0.9, -0.8, -0.2]])
     planner = spec.planner(values)
     batch = simulate(make(), planner, start=starts, duration=3.0, period=0.05)

@@ -14,7 +14,8 @@ from nhsim.robots.base import Accessor, Dynamics, Robot, RobotState, Roles, View
 __all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "ROBOT_CLASSES", "robot_class", "describe"]
 
 # Built-in robot name -> "module:class" of its description.
-ROBOT_CLASSES = {"ddr": "nhsim.robots.ddr:DifferentialDrive", "car": "nhsim.robots.car:Car"}
+ROBOT_CLASSES = {"ddr": "nhsim.robots.ddr:DifferentialDrive", "car": "nhsim.robots.car:Car",
+                 "disk": "nhsim.robots.disk:Disk"}
 
 
 def robot_class(name: str) -> type[Robot]:
