@@ -1,28 +1,23 @@
-"""The car-like robot (Example 14.7): accessors, the two plants, the runner and the run's figure.
+"""The car-like robot (Example 14.7): its parameters, its run's metrics, trajectory and figure.
 
-* :class:`CarParams` read from the compiled model by element name (the car's description under
-  the one stack is :class:`nhsim.robots.car.Car`, which the plants drive).
-* :func:`run_car`: the scenario runner (a :class:`nhsim.scenario.Scenario` ``runner`` hook):
-  the run measured against the same scenario on the ideal plant, as the DDR's ``nhsim.run``.
+The car's description under the one stack is :class:`nhsim.robots.car.Car`, which the plants
+drive and :func:`nhsim.run` runs; it hands the functions here its recorded arrays.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
 
 import mujoco
 import numpy as np
 
 from nhsim import kinematics_car as kc
-from nhsim.loop import check_duration, planner_period, simulate_against_ideal
-from nhsim.metrics import drift_metrics, max_abs, rms, run_header, run_timing
-from nhsim.models import load_model
+from nhsim.metrics import drift_metrics, max_abs, rms
 from nhsim.results import RunResult
 from nhsim.robot import DDRParams, body_inertia
 
-__all__ = ["CarParams", "car_params", "run_car", "car_metrics", "plot_car_run", "car_named"]
+__all__ = ["CarParams", "car_params", "car_metrics", "car_trajectory", "plot_car_run", "car_named"]
 
 # Element names of the car model (models/car/car.xml); pairs are ordered [right, left].
 CHASSIS = "chassis"
@@ -177,57 +172,10 @@ def car_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], param
     return out
 
 
-def run_car(scenario, values: dict[str, Any], *, plant: str = "mujoco", friction: float | None = None,
-            duration: float | None = None, batch: int = 1) -> RunResult:
-    """Runs a car scenario and measures it against the same scenario on the ideal car.
-
-    The scenario's hooks (planner, duration, goal, extra_metrics) receive ``values`` with the
-    model's wheelbase added as ``values["L"]`` (m).
-
-    Args:
-      scenario: The :class:`nhsim.scenario.Scenario`.
-      values: Its resolved parameters.
-      plant: "mujoco" or "ideal".
-      friction: Wheel-floor friction coefficient, default the scene's 1.0.
-      duration: Simulated time (s); default the scenario's.
-      batch: Number of identical cars simulated together; the result is car 0's.
-
-    Returns:
-      A :class:`nhsim.results.RunResult` whose plot.png is :func:`plot_car_run`.
-    """
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
-    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-        raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
-    from nhsim.plants import IdealPlant, MujocoPlant
-    from nhsim.robots import describe
-    from nhsim.scenario import make_torque_layer
-
-    model = load_model(scenario.robot, friction=friction)
-    robot = describe("car", model)
-    params = robot.params
-    given, values = values, {**values, "L": params.L}
-    planner = scenario.planner(values)
-    if duration is None:
-        duration = scenario.duration(values)
-    check_duration(duration)
-    dt = float(model.opt.timestep)
-    period = planner_period(values["planner_rate"], dt)
-    x, y, th = values["start"]
-    start = np.tile([x, y, th, values.get("phi0", 0.0)], (batch, 1))
-    one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot, make_torque_layer(values, robot), batch=batch), IdealPlant(robot),
-        planner, start=start, duration=duration, period=period)
-    one, one_ideal = car_named(one), car_named(one_ideal)
-    reference = planner.reference(one["t"])
-    goal = scenario.goal(values)
-    metrics = run_header(scenario, given, plant=plant, friction=float(model.geom("floor").friction[0]), t=one["t"],
-                         dt=dt, period=period)
-    metrics["car"] = {"L_m": params.L, "track_m": 2 * params.c, "r_m": params.r, "m_kg": params.m,
-                      "steer_limit_rad": params.steer_limit, "steer_rate_limit_radps": params.steer_rate_limit,
-                      "torque_limit_nm": params.torque_limit}
-    metrics.update(car_metrics(one, one_ideal, params, goal=goal, reference=reference))
-    metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
+def car_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray], params: CarParams, *,
+                   reference: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The arrays of a car run's trajectory.npz, from car 0's arrays on its plant and on the ideal one
+    (under :func:`car_named`'s names)."""
     trajectory = {
         "t": one["t"], "pose": one["pose"][:, :3], "pose_ideal": one_ideal["pose"][:, :3],
         "steer": one["pose"][:, 3], "steer_ideal": one_ideal["pose"][:, 3], "steer_setpoint": one["steer_setpoint"],
@@ -241,9 +189,7 @@ def run_car(scenario, values: dict[str, Any], *, plant: str = "mujoco", friction
     }
     if reference is not None:
         trajectory["reference"] = reference
-    if scenario.extra_metrics is not None:
-        metrics.update(scenario.extra_metrics(values, trajectory, one_ideal))
-    return RunResult(metrics=metrics, trajectory=trajectory, plotter=plot_car_run)
+    return trajectory
 
 
 def car_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

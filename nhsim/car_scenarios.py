@@ -7,8 +7,8 @@
 * ``car-flatness``: flat outputs (x, y) at the rear axle along a quintic path with zero curvature at
   both ends: a lane change (default 0.5 m over 4 m in 4 s, rest to rest).
 
-Both run through :func:`nhsim.car.run_car` (the scenario's ``runner``), which hands every hook the
-model's wheelbase as ``values["L"]``; a hook called without it reads the wheelbase from the model.
+Both run through :func:`nhsim.run`, where the car's description hands every hook the model's
+wheelbase as ``values["L"]``; a hook called without it reads the wheelbase from the model.
 This module imports no physics; the planners and the runner are imported when a scenario runs.
 """
 
@@ -54,12 +54,6 @@ def _model_wheelbase() -> float:
 def _L(v: dict[str, Any]) -> float:
     """The wheelbase (m): the runner's ``values["L"]``, else read from the model (other callers)."""
     return v["L"] if "L" in v else _model_wheelbase()
-
-
-def _runner(scenario, values, **kwargs):
-    from nhsim.car import run_car
-
-    return run_car(scenario, values, **kwargs)
 
 
 def _q(pose, phi: float = 0.0) -> np.ndarray:
@@ -142,7 +136,6 @@ def _sinusoid() -> Scenario:
         goal=lambda v: np.array(v["goal"], dtype=float),
         chained=True,
         extra_metrics=_sinusoid_metrics,
-        runner=_runner,
     )
 
 
@@ -183,7 +176,6 @@ def _flatness() -> Scenario:
         duration=lambda v: v["tf"] + v["settle"],
         goal=lambda v: np.array(v["goal"], dtype=float),
         extra_metrics=_flatness_metrics,
-        runner=_runner,
     )
 
 

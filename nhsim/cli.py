@@ -109,9 +109,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--plant", default="mujoco", choices=("mujoco", "ideal"))
     r.add_argument("--friction", type=float, default=None, help="wheel-floor friction coefficient (default 1.0)")
     r.add_argument("--mass", type=float, default=None, metavar="KG",
-                   help="DDR chassis mass in kg, inertia scaled with it (default 8)")
+                   help="chassis mass in kg, inertia scaled with it (default: the model's)")
     r.add_argument("--damping", type=float, default=None, metavar="NMS",
-                   help="DDR wheel-joint viscous damping in N m s/rad, >= 0 (default 0.02)")
+                   help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     r.add_argument("--out", default=None, help="output folder (default renders/SCENARIO)")

@@ -1,15 +1,14 @@
-"""The rolling disk's parameters, runner, metrics and plot.
+"""The rolling disk's parameters, its run's metrics, trajectory and plot.
 
 The disk's description under the one stack is :class:`nhsim.robots.disk.Disk`; both plants are
-the one stack's (:mod:`nhsim.plants`). The runner compares physics with the chapter's kinematic
-disk q' = G(q) u (:mod:`nhsim.kinematics_disk`), q = (x, y, theta, s), s = r phi, at the same
-sample times: ``nhsim.run("disk-sinusoid")`` goes through :func:`run_disk`.
+the one stack's (:mod:`nhsim.plants`). :func:`nhsim.run` compares physics with the chapter's
+kinematic disk q' = G(q) u (:mod:`nhsim.kinematics_disk`), q = (x, y, theta, s), s = r phi, at
+the same sample times.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import mujoco
@@ -17,13 +16,11 @@ import numpy as np
 
 from nhsim import kinematics as kin
 from nhsim import kinematics_disk as kd
-from nhsim.loop import check_duration, planner_period, simulate_against_ideal
-from nhsim.metrics import GRAVITY, rms, run_header, run_timing
-from nhsim.models import load_model
+from nhsim.metrics import GRAVITY, rms
 from nhsim.results import RunResult
 from nhsim.robot import body_inertia
 
-__all__ = ["DiskParams", "disk_params", "run_disk", "disk_metrics", "plot_disk"]
+__all__ = ["DiskParams", "disk_params", "disk_metrics", "disk_trajectory", "plot_disk", "start_configuration"]
 
 # Element names of models/disk/disk.xml.
 BODY = "disk"
@@ -140,44 +137,8 @@ def start_configuration(values: dict[str, Any], r: float) -> np.ndarray:
     return np.array([*values["start"], r * values["phi0"]], dtype=float)
 
 
-def run_disk(scenario, values: dict[str, Any], *, plant: str, friction: float | None, duration: float | None,
-             batch: int = 1) -> RunResult:
-    """The runner of the disk scenarios (the Scenario ``runner`` hook of :func:`nhsim.run`).
-
-    Runs the scenario on ``plant`` ("mujoco" or "ideal") and on the ideal plant, and measures one
-    against the other at the planner's sample times.
-
-    Raises:
-      ValueError: bad duration or batch.
-      SimulationError: the simulation diverged.
-    """
-    if duration is None:
-        duration = scenario.duration(values)
-    check_duration(duration)
-    from nhsim.disk_scenarios import DISK_RADIUS
-
-    from nhsim.plants import IdealPlant, MujocoPlant
-    from nhsim.robots import describe
-    from nhsim.scenario import make_torque_layer
-
-    model = load_model(scenario.robot, friction=friction)
-    robot = describe("disk", model)
-    params = robot.params
-    if not math.isclose(params.r, DISK_RADIUS, rel_tol=1e-12):
-        raise ValueError(f"models/disk has radius {params.r} m but the disk scenarios assume {DISK_RADIUS} m")
-    planner = scenario.planner(values)
-    dt = float(model.opt.timestep)
-    period = planner_period(values["planner_rate"], dt)
-    start = np.tile(start_configuration(values, params.r), (batch, 1))
-    one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot, make_torque_layer(values, robot), batch=batch), IdealPlant(robot),
-        planner, start=start, duration=duration, period=period)
-    one, one_ideal = ({("velocity" if k == "u" else k): v for k, v in traj.items()} for traj in (one, one_ideal))
-    metrics = run_header(scenario, values, plant=plant, friction=float(model.geom("floor").friction[0]), t=one["t"],
-                         dt=dt, period=period)
-    metrics["disk"] = dataclasses.asdict(params)
-    metrics.update(disk_metrics(one, one_ideal, params, goal=scenario.goal(values)))
-    metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
+def disk_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The arrays of a disk run's trajectory.npz, from disk 0's arrays on its plant and on the ideal one."""
     trajectory = {
         "t": one["t"], "q": one["q"], "q_ideal": one_ideal["q"], "pose": one["q"][:, :3],
         "pose_ideal": one_ideal["q"][:, :3], "velocity": one["velocity"], "u_cmd": one["u_cmd"],
@@ -185,9 +146,7 @@ def run_disk(scenario, values: dict[str, Any], *, plant: str, friction: float | 
         "slip": one["slip"], "lateral_slip": one["slip"][:, 1], "qpos": one["qpos"], "qpos_ideal": one_ideal["qpos"],
         "z": kd.disk_to_chained(one["q"]), "z_ideal": kd.disk_to_chained(one_ideal["q"]),
     }
-    if scenario.extra_metrics is not None:
-        metrics.update(scenario.extra_metrics(values, trajectory, one_ideal))
-    return RunResult(metrics=metrics, trajectory=trajectory, plotter=plot_disk)
+    return trajectory
 
 
 # --- result and plot -------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 q = (x, y, theta, s), s = r phi. Parameters give the configuration as a pose (x, y, theta) and
 a wheel angle phi (rad). Each scenario lists every parameter it takes (the disk's torque stack
-too), and runs through :func:`nhsim.disk.run_disk`.
+too), and runs through :func:`nhsim.run`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ DISK_RADIUS = 0.15
 BOOK_START = (-1.0, 1.0, 3.0 * math.pi / 4.0)
 
 
-def _stack(start=(0.0, 0.0, 0.0)) -> tuple[Param, ...]:
+def disk_stack(start=(0.0, 0.0, 0.0)) -> tuple[Param, ...]:
     """The disk's start and torque stack (gains sized for its 0.0675 kg m^2 rolling inertia about
     the contact line and 0.0114 kg m^2 about the vertical: about 18 rad/s bandwidth each)."""
     return (
@@ -45,12 +45,6 @@ def _stack(start=(0.0, 0.0, 0.0)) -> tuple[Param, ...]:
 
 _SCALE = Param("scale", 1.0, "", "time scale lambda: the motion played lambda times slower on the same path",
                minimum=0.0)
-
-
-def _run(scenario, values, **kwargs):
-    from nhsim.disk import run_disk
-
-    return run_disk(scenario, values, **kwargs)
 
 
 def _floats(a) -> list[float]:
@@ -108,14 +102,13 @@ def _sinusoid() -> Scenario:
             Param("timing", "linear", "", "time scaling of the plan: linear, or quintic rest to rest",
                   kind="choice", choices=("linear", "smooth")),
             Param("settle", 1.0, "s", "time simulated after the plan ends", minimum=0.0, strict=False),
-            *_stack(),
+            *disk_stack(),
         ),
         planner=_sinusoid_planner,
         duration=lambda v: v["scale"] * _sinusoid_plan(v).duration + v["settle"],
         goal=_goal_q,
         chained=True,
         extra_metrics=_sinusoid_metrics,
-        runner=_run,
     )
 
 
@@ -134,13 +127,12 @@ def _polar() -> Scenario:
             Param("k2", 1.0, "1/s", "gain on beta", minimum=0.0),
             Param("k3", 1.0, "", "weight of phi in V", minimum=0.0),
             _SCALE,
-            *_stack(BOOK_START),
+            *disk_stack(BOOK_START),
         ),
         planner=lambda v: TimeScaled(PoseOnly(polar_law(v)), scale=v["scale"]),
         duration=lambda v: v["scale"] * 10.0,
         goal=lambda v: np.array(v["goal"]),
         extra_metrics=polar_metrics,
-        runner=_run,
     )
 
 

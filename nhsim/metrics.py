@@ -39,7 +39,7 @@ def ddr_model_values(model: mujoco.MjModel) -> dict[str, float]:
 
 
 def run_header(scenario: Any, values: dict[str, Any], *, plant: str, friction: float | None, t: np.ndarray,
-               dt: float, period: float, model: mujoco.MjModel | None = None) -> dict[str, Any]:
+               dt: float, period: float, model_values: dict[str, float] | None = None) -> dict[str, Any]:
     """The head of every run's metrics.json: what ran, on which plant, how long, with which parameters.
 
     Args:
@@ -50,8 +50,8 @@ def run_header(scenario: Any, values: dict[str, Any], *, plant: str, friction: f
       t: (N,) sample times (s).
       dt: Physics timestep (s).
       period: Planner period (s).
-      model: The compiled DDR model in effect, whose masses and wheel damping are recorded after
-        friction (:func:`ddr_model_values`); None for the other robots.
+      model_values: The robot's model parameters in effect (masses, wheel damping:
+        :meth:`nhsim.robots.Robot.model_values`), recorded after friction; None for none.
 
     Returns:
       A dict that a robot's runner extends with its own keys and metrics.
@@ -64,7 +64,7 @@ def run_header(scenario: Any, values: dict[str, Any], *, plant: str, friction: f
         "plant": plant,
         "inner": values["inner"] if physics else None,
         "friction": friction,
-        **({} if model is None else ddr_model_values(model)),
+        **(model_values or {}),
         "duration_s": float(t[-1]),
         "timestep_s": dt if physics else None,
         "planner_period_s": period,

@@ -11,8 +11,8 @@ from controllers.base import Planner
 from nhsim.edits import ModelEdits
 from nhsim.kinematics import to_chained
 from nhsim.loop import check_duration, planner_period, simulate_against_ideal
-from nhsim.metrics import drift_metrics, run_header, run_timing
-from nhsim.models import load_spec
+from nhsim.metrics import run_header, run_timing
+from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant
 from nhsim.results import RunResult
@@ -20,30 +20,33 @@ from nhsim.robots import describe, robot_class
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "PLANTS", "ddr_trajectory", "ddr_named"]
+__all__ = ["run", "run_result", "PLANTS", "ddr_trajectory", "ddr_named"]
 
 PLANTS = ("mujoco", "ideal")
 
 
-def _custom(planner: Planner) -> Scenario:
-    return Scenario(name="custom", robot="ddr", example="user planner", summary=type(planner).__name__,
-                    params=(Param("goal", None, "m,m,rad", "goal pose", kind="pose"),),
+def _custom(planner: Planner, robot: str) -> Scenario:
+    stack = robot_class(robot)(load_model(robot)).stack_params
+    return Scenario(name="custom", robot=robot, example="user planner", summary=type(planner).__name__,
+                    params=(Param("goal", None, "m,m,rad", "goal pose", kind="pose"),), stack=stack,
                     planner=lambda v: planner, duration=lambda v: math.nan,
                     goal=lambda v: None if v["goal"] is None else np.array(v["goal"]))
 
 
-def run(scenario: str | Planner, *, plant: str = "mujoco", friction: float | None = None,
+def run(scenario: str | Planner, *, robot: str | None = None, plant: str = "mujoco", friction: float | None = None,
         mass: float | None = None, damping: float | None = None, duration: float | None = None,
         batch: int = 1, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
     Args:
       scenario: A scenario name (see ``nhsim list``) or a :class:`controllers.Planner`.
+      robot: For a user's planner, the robot it drives ("ddr" by default; "car", "disk"); a
+        scenario names its own.
       plant: "mujoco" (contact physics under the torque layer) or "ideal" (no-slip kinematics).
       friction: Wheel-floor friction coefficient (physics), default the scene's 1.0.
-      mass: The DDR's chassis mass (kg), its inertia scaled with it; default the model's 8 kg.
-      damping: The DDR's viscous damping c of each wheel joint (N m s/rad, >= 0); default the
-        model's 0.02. Both as a sweep sets them (:class:`nhsim.edits.ModelEdits`), so a
+      mass: The chassis mass (kg), its inertia scaled with it; default the model's.
+      damping: The viscous damping c of each wheel joint (N m s/rad, >= 0); default the model's.
+        Friction, mass and damping mean what a sweep sets (:class:`nhsim.edits.ModelEdits`), so a
         sweep's row is reproduced by the run with its friction, mass and damping.
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
@@ -53,45 +56,76 @@ def run(scenario: str | Planner, *, plant: str = "mujoco", friction: float | Non
       A :class:`RunResult`; nothing is written unless ``.save(dir)`` is called.
 
     Raises:
-      ValueError: unknown scenario, plant or parameter, a bad value, or mass or damping for a
-        robot other than the DDR.
+      ValueError: unknown scenario, robot, plant or parameter, a bad value.
       SimulationError: the simulation diverged.
     """
-    spec = _custom(scenario) if isinstance(scenario, Planner) else get_scenario(scenario)
+    if isinstance(scenario, Planner):
+        spec = _custom(scenario, "ddr" if robot is None else robot)
+    else:
+        spec = get_scenario(scenario)
+        if robot is not None and robot != spec.robot:
+            raise ValueError(f"{spec.name} is a scenario of the {spec.robot}; robot= is for a user's planner")
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
     values = resolve(spec.all_params, params, scenario=spec.name)
-    given = [name for name, value in (("mass", mass), ("damping", damping)) if value is not None]
     if spec.runner is not None:
+        given = [name for name, value in (("mass", mass), ("damping", damping)) if value is not None]
         if given:
-            raise ValueError(f"{spec.name} runs on robot {spec.robot!r}, whose runner sets no {' or '.join(given)} "
-                             f"(mass and damping are the DDR's); leave {' and '.join(given)} out")
+            raise ValueError(f"{spec.name} runs on robot {spec.robot!r}, whose runner sets no {' or '.join(given)}; "
+                             f"leave {' and '.join(given)} out")
         return spec.runner(spec, values, plant=plant, friction=friction, duration=duration, batch=batch)
-    planner = spec.planner(values)
+    edits = ModelEdits(mass=mass, damping=damping)
+    model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
+    robot_ = describe(spec.robot, model)
+    hooks = robot_.planner_values(values)
+    planner = spec.planner(hooks)
     if duration is None:
-        duration = spec.duration(values)
+        duration = spec.duration(hooks)
         if math.isnan(duration):
             raise ValueError("a user's planner needs duration=SECONDS")
     check_duration(duration)
-    edits = ModelEdits(mass=mass, damping=damping)
-    model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
-    robot = describe(spec.robot, model)
     dt = float(model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    start = np.tile(np.asarray(values["start"], dtype=float), (batch, 1))
+    start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot, make_torque_layer(values, robot), batch=batch),
-        IdealPlant(robot), planner, start=start, duration=duration, period=period)
-    one, one_ideal = ddr_named(one), ddr_named(one_ideal)
+        plant, lambda: MujocoPlant(robot_, make_torque_layer(values, robot_), batch=batch),
+        IdealPlant(robot_), planner, start=start, duration=duration, period=period)
+    return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
+                      period=period, wall=wall)
+
+
+def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],
+               one_ideal: dict[str, np.ndarray], *, planner: Planner, plant: str, dt: float, period: float,
+               wall: float | None) -> RunResult:
+    """metrics.json and trajectory.npz of one robot's run (arrays (N, ...)) against the ideal plant's.
+
+    The one place a run's results are built: :func:`run` and every sweep row go through it.
+
+    Args:
+      spec: The scenario.
+      robot: The robot's description on the run's compiled model.
+      values: The scenario's resolved parameters (recorded under "params").
+      hooks: ``values`` as the planner hooks read them (:meth:`nhsim.robots.Robot.planner_values`).
+      one: Robot 0's arrays (N, ...) on its plant.
+      one_ideal: The same on the ideal plant.
+      planner: The run's planner.
+      plant: "mujoco" or "ideal".
+      dt: Physics timestep (s).
+      period: Planner period (s).
+      wall: Wall time of the physics (s), or None to leave timing out (a sweep row).
+    """
+    one, one_ideal = robot.named(one), robot.named(one_ideal)
     reference = planner.reference(one["t"])
-    metrics = run_header(spec, values, plant=plant, friction=float(model.geom("floor").friction[0]), t=one["t"],
-                         dt=dt, period=period, model=model)
-    metrics.update(drift_metrics(one, one_ideal, robot.params, goal=spec.goal(values), reference=reference))
-    metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
-    trajectory = ddr_trajectory(one, one_ideal, reference=reference, chained=spec.chained)
+    metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
+                         period=period, model_values=robot.model_values())
+    metrics.update(robot.header())
+    metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference))
+    if wall is not None:
+        metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
+    trajectory = robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)
     if spec.extra_metrics is not None:
-        metrics.update(spec.extra_metrics(values, trajectory, one_ideal))
-    return RunResult(metrics=metrics, trajectory=trajectory)
+        metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
+    return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
 
 
 def ddr_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -53,13 +53,13 @@ import numpy as np
 
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value
 from nhsim.loop import first_robot, planner_period, simulate
-from nhsim.metrics import drift_metrics, run_header
+
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
 from nhsim.results import atomic_write, write_json
 from nhsim.robots import describe
-from nhsim.runner import ddr_named, ddr_trajectory, run
+from nhsim.runner import run, run_result
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
@@ -271,34 +271,33 @@ def _setup(grid: Grid, index: int) -> _Setup:
     return _Setup(spec, values, duration, period, dt)
 
 
+def _robot(s: _Setup, model: mujoco.MjModel):
+    return describe(s.spec.robot, model)
+
+
 def ideal_reference(grid: Grid, index: int) -> dict[str, np.ndarray] | str:
     """The ideal plant's run for point ``index``'s planner: arrays (N, ...), or why it failed."""
     s = _setup(grid, index)
-    model = load_model(s.spec.robot)
-    start = np.asarray(s.values["start"], dtype=float)[None, :]
+    robot = _robot(s, load_model(s.spec.robot))
+    start = robot.start_configuration(s.values)[None, :]
     try:
-        traj = simulate(IdealPlant(describe(s.spec.robot, model)), s.spec.planner(s.values), start=start,
+        traj = simulate(IdealPlant(robot), s.spec.planner(robot.planner_values(s.values)), start=start,
                         duration=s.duration, period=s.period)
     except SimulationError as e:
         return str(e)
-    return ddr_named(first_robot(traj))
+    return first_robot(traj)
 
 
-def _metrics(s: _Setup, plant: str, friction: float, one: dict, one_ideal: dict,
-             model: mujoco.MjModel) -> dict[str, Any]:
-    """The per-run metrics of :func:`nhsim.run`, built the same way from the same pieces.
+def _metrics(s: _Setup, plant: str, one: dict, one_ideal: dict, model: mujoco.MjModel) -> dict[str, Any]:
+    """The per-run metrics of :func:`nhsim.run`, built by the same function from the same pieces.
 
-    ``model`` is the point's own compiled model (its mass and damping; friction is given).
+    ``model`` is the point's own compiled model (its friction, mass and damping).
     """
-    planner = s.spec.planner(s.values)
-    reference = planner.reference(one["t"])
-    metrics = run_header(s.spec, s.values, plant=plant, friction=float(friction), t=one["t"], dt=s.dt, period=s.period,
-                         model=model)
-    metrics.update(drift_metrics(one, one_ideal, describe(s.spec.robot, model).params, goal=s.spec.goal(s.values), reference=reference))
-    if s.spec.extra_metrics is not None:
-        trajectory = ddr_trajectory(one, one_ideal, reference=reference, chained=s.spec.chained)
-        metrics.update(s.spec.extra_metrics(s.values, trajectory, one_ideal))
-    return metrics
+    robot = _robot(s, model)
+    hooks = robot.planner_values(s.values)
+    result = run_result(s.spec, robot, s.values, hooks, one, one_ideal, planner=s.spec.planner(hooks), plant=plant,
+                        dt=s.dt, period=s.period, wall=None)
+    return result.metrics
 
 
 def flatten(metrics: dict[str, Any]) -> dict[str, Any]:
@@ -373,36 +372,31 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     if isinstance(ideal, str):
         return [_row(grid, i, error=ideal) for i in points], timing
     model = load_model(s.spec.robot)
-    robot = describe(s.spec.robot, model)
-    if grid.plant == "ideal":  # no physics: rows differ only in the model parameters they report
-        default = float(model.geom("floor").friction[0])
-        rows = []
-        for i in points:
-            given = grid.values(i)[1]
-            model_i = model
-            if "mass" in given or "damping" in given:  # the model nhsim.run would compile
-                edits = ModelEdits(mass=given.get("mass"), damping=given.get("damping"))
-                scene = edits.apply_spec(robot.roles, load_spec(s.spec.robot))
-                model_i = scene.compile()
-            friction = given.get("friction", default)
-            rows.append(_row(grid, i, metrics=_metrics(s, "ideal", friction, ideal, ideal, model_i)))
-        return rows, timing
+    robot = _robot(s, model)
+    roles = robot.roles
     columns = {name: None for name in MODEL_PARAMS}
     for name in MODEL_PARAMS:
         if any(name in grid.values(i)[1] for i in points):
-            columns[name] = [grid.values(i)[1][name] for i in points]
+            columns[name] = [grid.values(i)[1].get(name) for i in points]
+    if grid.plant == "ideal":  # no physics: rows differ only in the model parameters they report
+        rows = []
+        for k, i in enumerate(points):
+            edits = ModelEdits(**{name: None if col is None else col[k] for name, col in columns.items()})
+            model_i = model if edits == ModelEdits() else edits.apply_spec(roles, load_spec(s.spec.robot)).compile()
+            rows.append(_row(grid, i, metrics=_metrics(s, "ideal", ideal, ideal, model_i)))
+        return rows, timing
     layer = make_torque_layer(s.values, robot)
-    if columns["damping"] is not None and hasattr(layer, "damping"):
-        # The PID's feed-forward cancels each robot's own damping.
-        layer.damping = np.array(columns["damping"], dtype=float)[:, None]
     plant = MujocoPlant(robot, layer, batch=len(points), backend="batch", edits=ModelEdits(**columns),
                         nthread=nthread)
-    start = np.tile(np.asarray(s.values["start"], dtype=float), (len(points), 1))
+    if columns["damping"] is not None and hasattr(layer, "damping"):
+        # The rate loop's feed-forward cancels each robot's own damping.
+        layer.damping = np.array([_robot(s, plant.backend.sim.get_model(k)).rate_damping for k in range(len(points))])
+    start = np.tile(robot.start_configuration(s.values), (len(points), 1))
     wall = time.perf_counter()
     ticks = max(1, int(round(s.duration / s.period)))
     tick = None if on_progress is None else (lambda t1: on_progress(min(1.0, t1 / (ticks * s.period))))
-    traj = simulate(_Ticking(plant, tick), s.spec.planner(s.values), start=start, duration=s.duration,
-                    period=s.period)
+    traj = simulate(_Ticking(plant, tick), s.spec.planner(robot.planner_values(s.values)), start=start,
+                    duration=s.duration, period=s.period)
     timing["physics_s"] = time.perf_counter() - wall
     timing["sim_steps"] = int(round(traj["t"][-1] / s.dt)) * int(sum(f is None for f in plant.failures))
     rows = []
@@ -410,9 +404,8 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
         if plant.failures[k] is not None:
             rows.append(_row(grid, i, error=plant.failures[k]))
             continue
-        one = ddr_named({name: (v if name == "t" else v[:, k]) for name, v in traj.items()})
-        model_k = model if columns["mass"] is None and columns["damping"] is None else plant.backend.sim.get_model(k)
-        rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", plant.edits["friction"][k], one, ideal, model_k)))
+        one = {name: (v if name == "t" else v[:, k]) for name, v in traj.items()}
+        rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", one, ideal, plant.backend.sim.get_model(k))))
     return rows, timing
 
 

@@ -263,6 +263,58 @@ class Robot(abc.ABC):
     def attach(self, views: Views) -> Accessor:
         """Named access to a backend's state."""
 
+    # -- a run: what the one runner asks of a robot ----------------------------------------------
+
+    plotter: Any = None  # draws plot.png: (RunResult, file) -> None; None for nhsim.plot.plot_run
+
+    @property
+    def stack_params(self) -> tuple:
+        """The torque stack's and loop's :class:`nhsim.params.Param` (start, inner, gains, planner_rate),
+        for a user's planner on this robot."""
+        from nhsim.scenario import STACK_PARAMS
+
+        return STACK_PARAMS
+
+    def planner_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """A scenario's resolved values as its planner hooks read them (a robot may add what the
+        compiled model decides, or refuse values it cannot take)."""
+        return values
+
+    def start_configuration(self, values: dict[str, Any]) -> np.ndarray:
+        """(n,) the start configuration from a scenario's resolved values."""
+        return np.asarray(values["start"], dtype=float)
+
+    def floor_friction(self) -> float | None:
+        """The floor's sliding friction in the compiled model, or None without a floor."""
+        return None if self.roles.floor is None else float(self.model.geom(self.roles.floor).friction[0])
+
+    def model_values(self) -> dict[str, float]:
+        """The model parameters ``mass`` and ``damping`` set, as compiled: total mass (kg), the
+        chassis mass (kg) and the wheel joints' damping (N m s/rad), for metrics.json."""
+        model, roles = self.model, self.roles
+        chassis = model.body(roles.chassis)
+        return {"mass_kg": float(model.body_subtreemass[chassis.rootid[0]]),
+                "chassis_mass_kg": float(chassis.mass[0]),
+                "wheel_damping_nms": float(np.ravel(model.joint(roles.wheel_joints[0]).damping)[0])}
+
+    def header(self) -> dict[str, Any]:
+        """The robot's own entries of metrics.json, after the common head (its parameters)."""
+        return {}
+
+    def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """A run's arrays (N, ...) under the robot's names (e.g. the DDR's ``pose`` for q)."""
+        return traj
+
+    @abc.abstractmethod
+    def run_metrics(self, run: dict[str, np.ndarray], ideal: dict[str, np.ndarray], *, goal: np.ndarray | None,
+                    reference: np.ndarray | None) -> dict[str, Any]:
+        """The drift metrics of one run (robot 0's arrays (N, ...), under :meth:`named`) against the ideal."""
+
+    @abc.abstractmethod
+    def trajectory(self, run: dict[str, np.ndarray], ideal: dict[str, np.ndarray], *, reference: np.ndarray | None,
+                   chained: bool) -> dict[str, np.ndarray]:
+        """The arrays of trajectory.npz from one run and the ideal plant's (under :meth:`named`)."""
+
     def check_physics_start(self, start: np.ndarray) -> None:
         """Raises ValueError for start configurations the model cannot take (beyond a joint limit)."""
         del start

@@ -10,6 +10,8 @@ angle limits MuJoCo enforces.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
@@ -29,11 +31,45 @@ class Car(Robot):
     n = 4
     channels = 1
     driven = (0,)
-    roles = Roles(chassis=CHASSIS, wheel_joints=REAR_WHEELS,
+    roles = Roles(chassis=CHASSIS, wheel_joints=(*REAR_WHEELS, *FRONT_WHEELS),
                   wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)))
 
     def read_params(self, model: mujoco.MjModel) -> CarParams:
         return car_params(model)
+
+    @property
+    def plotter(self):
+        from nhsim.car import plot_car_run
+
+        return plot_car_run
+
+    def planner_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The scenario's hooks read the model's wheelbase as ``values["L"]`` (m)."""
+        return {**values, "L": self.params.L}
+
+    def start_configuration(self, values: dict[str, Any]) -> np.ndarray:
+        x, y, th = values["start"]
+        return np.array([x, y, th, values.get("phi0", 0.0)], dtype=float)
+
+    def header(self) -> dict[str, Any]:
+        p = self.params
+        return {"car": {"L_m": p.L, "track_m": 2 * p.c, "r_m": p.r, "m_kg": p.m, "steer_limit_rad": p.steer_limit,
+                        "steer_rate_limit_radps": p.steer_rate_limit, "torque_limit_nm": p.torque_limit}}
+
+    def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        from nhsim.car import car_named
+
+        return car_named(traj)
+
+    def run_metrics(self, run, ideal, *, goal, reference):
+        from nhsim.car import car_metrics
+
+        return car_metrics(run, ideal, self.params, goal=goal, reference=reference)
+
+    def trajectory(self, run, ideal, *, reference, chained):
+        from nhsim.car import car_trajectory
+
+        return car_trajectory(run, ideal, self.params, reference=reference)
 
     @property
     def torque_limit(self) -> np.ndarray:

@@ -135,6 +135,26 @@ class DifferentialDrive(Robot):
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
 
+    def model_values(self) -> dict[str, float]:
+        from nhsim.metrics import ddr_model_values
+
+        return ddr_model_values(self.model)
+
+    def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        from nhsim.runner import ddr_named
+
+        return ddr_named(traj)
+
+    def run_metrics(self, run, ideal, *, goal, reference):
+        from nhsim.metrics import drift_metrics
+
+        return drift_metrics(run, ideal, self.params, goal=goal, reference=reference)
+
+    def trajectory(self, run, ideal, *, reference, chained):
+        from nhsim.runner import ddr_trajectory
+
+        return ddr_trajectory(run, ideal, reference=reference, chained=chained)
+
     def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
         del u
         return {"wheel_angle": joint_angle, "lateral_slip": np.zeros(len(q)), "wheel_slip": np.zeros((len(q), 2))}

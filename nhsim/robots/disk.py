@@ -8,6 +8,8 @@ about the axle and the turning motor about the vertical; the rate loop tracks [p
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from typing import Any
 
 import mujoco
@@ -26,10 +28,49 @@ class Disk(Robot):
 
     name = "disk"
     n = 4
-    roles = Roles(chassis=BODY, wheel_joints=(ROLLING, HEADING), wheel_geoms=(COLLISION,))
+    roles = Roles(chassis=BODY, wheel_joints=(ROLLING,), wheel_geoms=(COLLISION,))
 
     def read_params(self, model: mujoco.MjModel) -> DiskParams:
         return disk_params(model)
+
+    @property
+    def stack_params(self) -> tuple:
+        from nhsim.disk_scenarios import disk_stack
+
+        return disk_stack()
+
+    @property
+    def plotter(self):
+        from nhsim.disk import plot_disk
+
+        return plot_disk
+
+    def planner_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        from nhsim.disk_scenarios import DISK_RADIUS
+
+        if not math.isclose(self.params.r, DISK_RADIUS, rel_tol=1e-12):
+            raise ValueError(f"models/disk has radius {self.params.r} m but the disk scenarios assume {DISK_RADIUS} m")
+        return values
+
+    def start_configuration(self, values: dict[str, Any]) -> np.ndarray:
+        """(x, y, theta, s) from the ``start`` pose and the ``phi0`` wheel angle."""
+        return np.array([*values["start"], self.params.r * values["phi0"]], dtype=float)
+
+    def header(self) -> dict[str, Any]:
+        return {"disk": dataclasses.asdict(self.params)}
+
+    def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {("velocity" if k == "u" else k): v for k, v in traj.items()}
+
+    def run_metrics(self, run, ideal, *, goal, reference):
+        from nhsim.disk import disk_metrics
+
+        return disk_metrics(run, ideal, self.params, goal=goal)
+
+    def trajectory(self, run, ideal, *, reference, chained):
+        from nhsim.disk import disk_trajectory
+
+        return disk_trajectory(run, ideal)
 
     @property
     def scale(self) -> np.ndarray:
