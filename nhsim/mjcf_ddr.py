@@ -19,6 +19,7 @@ Conventions:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 
@@ -187,7 +188,8 @@ def _json_float(x: float) -> float | None:
 # Loading
 
 
-def load(path: str | Path, *, wheels: tuple[str, str], base: str | None = None) -> tuple[mujoco.MjModel, DDRDescription]:
+def load(path: str | Path, *, wheels: tuple[str, str],
+         base: str | None = None) -> tuple[mujoco.MjModel, DDRDescription]:
     """Compiles an MJCF file (a scene or a bare robot) and derives its :class:`DDRDescription`.
 
     Args:
@@ -299,7 +301,8 @@ def _base_body(model: mujoco.MjModel, base: str | None, free_body: int) -> int:
         raise ValueError(f"no body named {base!r} (--base names the body whose +x is forward)")
     if b not in _rigid_subtree(model, free_body):
         raise ValueError(f"base body {base!r} is not rigidly attached to the free body "
-                         f"{_label(model, mujoco.mjtObj.mjOBJ_BODY, free_body)!r}: forward must be fixed on the chassis")
+                         f"{_label(model, mujoco.mjtObj.mjOBJ_BODY, free_body)!r}: "
+                         "forward must be fixed on the chassis")
     return b
 
 
@@ -370,8 +373,8 @@ def _geom_radius(model: mujoco.MjModel, data: mujoco.MjData, g: int, anchor: np.
     label = _label(model, mujoco.mjtObj.mjOBJ_GEOM, g)
     if int(model.geom_type[g]) not in _PRIMITIVES:
         kind = mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower()
-        raise ValueError(f"wheel collision geom {label!r} is of type {kind}: nhsim reads a wheel's radius from a sphere, "
-                         "ellipsoid, cylinder, capsule or mesh")
+        raise ValueError(f"wheel collision geom {label!r} is of type {kind}: nhsim reads a wheel's radius from "
+                         "a sphere, ellipsoid, cylinder, capsule or mesh")
     u = _perpendiculars(axis)
     R = data.geom_xmat[g].reshape(3, 3)
     centre = data.geom_xpos[g] - anchor
@@ -430,7 +433,8 @@ def _spin_inertia(model, data, joint: int, axis: np.ndarray) -> float:
         R = data.ximat[b].reshape(3, 3)
         d = data.xipos[b] - anchor
         d = d - (d @ axis) * axis
-        total += float(axis @ (R @ np.diag(model.body_inertia[b]) @ R.T) @ axis) + float(model.body_mass[b]) * float(d @ d)
+        inertia = R @ np.diag(model.body_inertia[b]) @ R.T
+        total += float(axis @ inertia @ axis) + float(model.body_mass[b]) * float(d @ d)
     return total
 
 
@@ -484,7 +488,9 @@ def _servo_kind(model: mujoco.MjModel, a: int) -> str | None:
             return "velocity servo"
     parts = [f"{e(v).name.split('_', 1)[1].lower()}" for e, v in
              ((mujoco.mjtDyn, dyn), (mujoco.mjtGain, gain), (mujoco.mjtBias, bias))]
-    return "plugin actuator" if model.actuator_plugin[a] >= 0 else f"dyntype {parts[0]}, gaintype {parts[1]}, biastype {parts[2]}"
+    if model.actuator_plugin[a] >= 0:
+        return "plugin actuator"
+    return f"dyntype {parts[0]}, gaintype {parts[1]}, biastype {parts[2]}"
 
 
 def _wheel_actuators(model, data, dofs: tuple[int, int], wheel_dofs_all: set[int]) -> list[int]:
@@ -519,7 +525,8 @@ def _ctrl_bounds(model: mujoco.MjModel, acts: list[int]) -> np.ndarray:
         if model.actuator_ctrllimited[a]:
             lo, hi = model.actuator_ctrlrange[a]
             if lo >= 0 or hi <= 0:
-                raise ValueError(f"ctrlrange [{lo:g}, {hi:g}] of actuator {_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)!r} "
+                name = _label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+                raise ValueError(f"ctrlrange [{lo:g}, {hi:g}] of actuator {name!r} "
                                  "does not include both signs: a differential drive needs torque both ways")
             c = min(-lo, hi)
         if model.actuator_forcelimited[a]:
@@ -613,12 +620,32 @@ def derive(model: mujoco.MjModel, *, wheels: tuple[str, str], base: str | None =
     base_id = _base_body(model, base, free_body)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    geometry = _geometry(model, data, joints, base_id, wheels)
+    actuation = _actuation(model, data, joints, wheels)
+    robot = _subtree(model, free_body)
+    wheel_sets = (tuple(_rigid_subtree(model, wheel_bodies[0])), tuple(_rigid_subtree(model, wheel_bodies[1])))
+    dofs = (int(model.jnt_dofadr[joints[0]]), int(model.jnt_dofadr[joints[1]]))
+    label = functools.partial(_label, model)
+    return DDRDescription(
+        source=source, base_body=label(mujoco.mjtObj.mjOBJ_BODY, base_id),
+        free_joint=_name(model, mujoco.mjtObj.mjOBJ_JOINT, free_joint),
+        free_body=label(mujoco.mjtObj.mjOBJ_BODY, free_body), wheel_joints=(wheels[0], wheels[1]),
+        wheel_bodies=tuple(label(mujoco.mjtObj.mjOBJ_BODY, b) for b in wheel_bodies),
+        floor_geom=_floor(model, set(robot), set(wheel_sets[0] + wheel_sets[1])),
+        **geometry, **_inertia(model, data, robot, joints, geometry),
+        **actuation,
+        base_id=base_id, free_body_id=free_body, free_joint_id=free_joint, robot_body_ids=tuple(robot),
+        wheel_body_ids=wheel_sets, base_qposadr=int(model.jnt_qposadr[free_joint]),
+        base_dofadr=int(model.jnt_dofadr[free_joint]),
+        wheel_qposadr=(int(model.jnt_qposadr[joints[0]]), int(model.jnt_qposadr[joints[1]])), wheel_dofadr=dofs,
+    )
 
+
+def _geometry(model, data, joints: tuple[int, int], base_id: int, wheels: tuple[str, str]) -> dict:
+    """The DDRDescription fields of the wheels' placement: frame, axes, signs, radii, track."""
     forward, left = _frame(data, base_id)
     axes = [data.xaxis[j] / np.linalg.norm(data.xaxis[j]) for j in joints]
     _check_axes(axes, forward, left, wheels)
-    sign = tuple(1 if a @ left > 0 else -1 for a in axes)
-
     (r_right, c_right, g_right), (r_left, c_left, g_left) = (
         _wheel_geometry(model, data, j, a) for j, a in zip(joints, axes))
     track = (c_left - c_right) @ left
@@ -628,57 +655,53 @@ def derive(model: mujoco.MjModel, *, wheels: tuple[str, str], base: str | None =
     if track < 0:
         raise ValueError(f"wheel {wheels[0]!r} is to the left of {wheels[1]!r} (forward = the base's +x "
                          f"{_vec(forward)}): pass the wheels as RIGHT,LEFT")
-    b = 0.5 * abs(float((c_left - c_right) @ axes[0]))
     midpoint = 0.5 * (c_left + c_right)
+    R_base = data.xmat[base_id].reshape(3, 3)
+    return dict(
+        wheel_geoms=(g_right, g_left), r=0.5 * (r_right + r_left), r_right=r_right, r_left=r_left,
+        b=0.5 * abs(float((c_left - c_right) @ axes[0])), axis_sign=tuple(1 if a @ left > 0 else -1 for a in axes),
+        wheel_axes=(_tuple(axes[0]), _tuple(axes[1])), forward=_tuple(forward), axle_midpoint=_tuple(midpoint),
+        axle_midpoint_base=_tuple(R_base.T @ (midpoint - data.xpos[base_id])),
+        wheel_offset_forward=float(abs((c_left - c_right) @ forward)))
 
-    robot = _subtree(model, free_body)
+
+def _inertia(model, data, robot: list[int], joints: tuple[int, int], geometry: dict) -> dict:
+    """The DDRDescription fields of mass, inertia and damping."""
+    midpoint, forward = np.array(geometry["axle_midpoint"]), np.array(geometry["forward"])
     m, J, com = _mass_and_yaw_inertia(model, data, robot, midpoint)
     dofs = (int(model.jnt_dofadr[joints[0]]), int(model.jnt_dofadr[joints[1]]))
+    axes = [np.array(a) for a in geometry["wheel_axes"]]
     spin_body = [_spin_inertia(model, data, j, a) for j, a in zip(joints, axes)]
     spin = _mass_diagonal(model, data, dofs)
-    C = _damping_matrix(model, dofs)
+    C = _damping_matrix(model, dofs) + 0.0  # no -0.0
+    offset = com - midpoint
+    return dict(
+        m=m, J=J, wheel_spin_inertia=(float(spin[0]), float(spin[1])),
+        armature=(float(spin[0] - spin_body[0]), float(spin[1] - spin_body[1])),
+        damping=(float(C[0, 0]), float(C[1, 1])), damping_matrix=_tuple2(C),
+        com_offset=(float(offset @ forward), float(offset @ np.cross(UP, forward))))
 
-    hinge_dofs = {int(model.jnt_dofadr[j]) for j in joints}
-    acts = _wheel_actuators(model, data, dofs, hinge_dofs)
+
+def _actuation(model, data, joints: tuple[int, int], wheels: tuple[str, str]) -> dict:
+    """The DDRDescription fields of the wheel actuators: who, W, its pseudo-inverse, the limits."""
+    dofs = (int(model.jnt_dofadr[joints[0]]), int(model.jnt_dofadr[joints[1]]))
+    acts = _wheel_actuators(model, data, dofs, set(dofs))
     if not acts:
         raise ValueError(f"no actuator moves the wheels {wheels[0]!r}, {wheels[1]!r}: add torque motors on the wheel "
                          "joints or on tendons of them")
     W = _actuator_map(model, data, acts, dofs)
-    if np.linalg.matrix_rank(W, tol=1e-9 * max(1.0, np.abs(W).max())) < 2:
+    rank = np.linalg.matrix_rank(W, tol=1e-9 * max(1.0, np.abs(W).max()))
+    if rank < 2:
         names = ", ".join(repr(_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)) for a in acts)
-        raise ValueError(f"the wheel actuators {names} give rank {np.linalg.matrix_rank(W)} < 2 "
-                         "on the two wheels: they cannot drive and turn independently")
+        raise ValueError(f"the wheel actuators {names} give rank {rank} < 2 on the two wheels: they cannot drive "
+                         "and turn independently")
     W_pinv = np.linalg.pinv(W)
     limits = _torque_limits(model, W_pinv, _ctrl_bounds(model, acts), joints)
-    R_base = data.xmat[base_id].reshape(3, 3)
-    offset = com - midpoint
-
-    wheel_sets = (tuple(_rigid_subtree(model, wheel_bodies[0])), tuple(_rigid_subtree(model, wheel_bodies[1])))
-    label = lambda obj, i: _label(model, obj, i)  # noqa: E731
-    return DDRDescription(
-        source=source, base_body=label(mujoco.mjtObj.mjOBJ_BODY, base_id),
-        free_joint=_name(model, mujoco.mjtObj.mjOBJ_JOINT, free_joint), free_body=label(mujoco.mjtObj.mjOBJ_BODY, free_body),
-        wheel_joints=(wheels[0], wheels[1]),
-        wheel_bodies=tuple(label(mujoco.mjtObj.mjOBJ_BODY, b) for b in wheel_bodies),
-        wheel_geoms=(g_right, g_left), actuators=tuple(label(mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in acts),
-        tendons=_tendons(model, acts),
-        floor_geom=_floor(model, set(robot), set(wheel_sets[0] + wheel_sets[1])),
-        r=0.5 * (r_right + r_left), r_right=r_right, r_left=r_left, b=b, m=m, J=J,
-        wheel_spin_inertia=(float(spin[0]), float(spin[1])),
-        armature=(float(spin[0] - spin_body[0]), float(spin[1] - spin_body[1])),
-        damping=(float(C[0, 0]), float(C[1, 1])), damping_matrix=_tuple2(C + 0.0),
-        torque_limit=(float(limits[0]), float(limits[1])), axis_sign=sign, W=_tuple2(W), W_pinv=_tuple2(W_pinv),
-        wheel_axes=(_tuple(axes[0]), _tuple(axes[1])), forward=_tuple(forward), axle_midpoint=_tuple(midpoint),
-        axle_midpoint_base=_tuple(R_base.T @ (midpoint - data.xpos[base_id])),
-        wheel_offset_forward=float(abs((c_left - c_right) @ forward)),
-        com_offset=(float(offset @ forward), float(offset @ left)),
-        base_id=base_id, free_body_id=free_body, free_joint_id=free_joint, robot_body_ids=tuple(robot),
-        wheel_body_ids=wheel_sets, base_qposadr=int(model.jnt_qposadr[free_joint]),
-        base_dofadr=int(model.jnt_dofadr[free_joint]),
-        wheel_qposadr=(int(model.jnt_qposadr[joints[0]]), int(model.jnt_qposadr[joints[1]])), wheel_dofadr=dofs,
+    return dict(
+        actuators=tuple(_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in acts), tendons=_tendons(model, acts),
+        torque_limit=(float(limits[0]), float(limits[1])), W=_tuple2(W), W_pinv=_tuple2(W_pinv),
         actuator_ids=tuple(acts), actuator_ctrladr=tuple(int(model.actuator_ctrladr[a]) for a in acts),
-        actuator_ctrlrange=tuple(_ctrlrange(model, a) for a in acts),
-    )
+        actuator_ctrlrange=tuple(_ctrlrange(model, a) for a in acts))
 
 
 def _ctrlrange(model: mujoco.MjModel, a: int) -> tuple[float, float]:

@@ -161,7 +161,8 @@ def _not_parallel(spec):
 
 
 REFUSALS = {
-    "unknown joint": (lambda s: None, ("spin_right", "spin_l"), "no joint named 'spin_right'; the hinge joints in the model are: 'spin_r', 'spin_l'"),
+    "unknown joint": (lambda s: None, ("spin_right", "spin_l"),
+                      "no joint named 'spin_right'; the hinge joints in the model are: 'spin_r', 'spin_l'"),
     "not a hinge": (_set_slide, TENDON_WHEELS, "wheel joint 'spin_l' is a slide joint; a wheel must be a hinge"),
     "same joint twice": (lambda s: None, ("spin_r", "spin_r"), "two different hinge joints"),
     "no free joint": (_weld_base, TENDON_WHEELS, "no free joint above wheel 'spin_r'"),
