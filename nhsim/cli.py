@@ -12,7 +12,7 @@ __all__ = ["main"]
 EXIT_USAGE, EXIT_FAILED = 2, 1
 
 # Modules that add a subcommand: each has add_parser(subparsers), which sets func=handler(args) -> int.
-_COMMANDS: tuple[str, ...] = ("nhsim.sweep_cli", "nhsim.analyze_cli", "nhsim.figures", "nhsim.validate")
+_COMMANDS: tuple[str, ...] = ("nhsim.sweep_cli", "nhsim.analyze_cli", "nhsim.figures", "nhsim.validate", "nhsim.doctor")
 
 
 class _Usage(Exception):
