@@ -619,8 +619,11 @@ def format_report(report: Report) -> str:
              f"{k.friction[2]:.3g}" if k.dim >= 4 else "-",
              f"{k.friction[3]:.3g}" if k.dim == 6 else "-", f"{k.solref[0]:.3g} {k.solref[1]:.3g}",
              f"{k.normal_force:.3g}", f"{1e3 * k.penetration:.3g}", k.decided_by) for k in report.contacts]
-    lines += _table(("role", "geom", "touches", "condim", "mu", "torsion m", "rolling m", "solref", "normal N",
-                     "depth mm", "decided by"), body)
+    if body:
+        lines += _table(("role", "geom", "touches", "condim", "mu", "torsion m", "rolling m", "solref", "normal N",
+                         "depth mm", "decided by"), body)
+    else:
+        lines.append("  none: the robot touches nothing")
     if report.contact_timeconst is not None:
         lines.append(f"contact time constant {report.contact_timeconst:.3g} s = "
                      f"{report.contact_timeconst / dt:.3g} dt (dt {dt:g} s)")
@@ -638,8 +641,9 @@ def format_report(report: Report) -> str:
         lines.append(f"  [{f.severity}] {f.code} ({f.subject}): {f.message}")
         if f.fix:
             lines.append(f"      fix: {f.fix}")
+    count = {level: sum(f.severity == level for f in report.findings) for level in ("error", "warning")}
     lines.append("clean: rolls like Eq. 14.31" if report.clean
-                 else f"NOT clean: {len([f for f in report.findings if f.severity != 'info'])} warning(s)")
+                 else f"NOT clean: {count['error']} error(s), {count['warning']} warning(s)")
     return "\n".join(lines)
 
 

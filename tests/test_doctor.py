@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -139,6 +140,17 @@ def test_each_defect_finding_says_what_and_how_to_fix(scene):
     assert found and all(f.message and f.fix and "\n" not in f.message + f.fix for f in found)
     assert not rep.clean
     assert not skid("skid_clean.xml").codes() & set(DEFECTS.values())
+
+
+def test_a_robot_without_a_floor_is_an_error_finding_not_a_crash():
+    spec = mujoco.MjSpec.from_file(TENDON[0])
+    spec.delete(spec.geom("ground"))
+    model = spec.compile()
+    rep = doctor.diagnose(model, mjcf_ddr.derive(model, wheels=TENDON[1]))
+    assert rep.description.floor_geom is None and rep.wheel_contacts == (0, 0)
+    assert {"wheel-no-contact", "not-at-rest"} <= rep.codes() and rep.creep is None and rep.torque_steps == ()
+    assert "none: the robot touches nothing" in doctor.format_report(rep)
+    json.dumps(rep.as_dict(), allow_nan=False)
 
 
 def nhsim_cli(*args):

@@ -206,6 +206,19 @@ def test_base_option_names_the_forward_body():
         mjcf_ddr.derive(model, wheels=TENDON_WHEELS, base="wheel_r")
 
 
+def test_actuators_off_the_wheels_are_not_wheel_actuators():
+    """A position servo on a camera mast is no business of the wheels: accepted, left out of W;
+    the mast's mass counts in m."""
+    spec = tendon_spec()
+    mast = spec.body("hull").add_body(name="mast", pos=[0, 0, 0.08])
+    mast.add_joint(name="pan", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1])
+    mast.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.01, 0.01], mass=0.05, contype=0, conaffinity=0)
+    spec.add_actuator(name="pan_servo", target="pan", trntype=mujoco.mjtTrn.mjTRN_JOINT).set_to_position(kp=1.0)
+    d = mjcf_ddr.derive(spec.compile(), wheels=TENDON_WHEELS)
+    assert d.actuators == ("drive", "steer") and np.shape(d.W) == (2, 2)
+    assert d.m == pytest.approx(2.45)
+
+
 def test_load_reports_missing_and_broken_files_in_one_line(tmp_path):
     with pytest.raises(ValueError, match="no such MJCF file"):
         mjcf_ddr.load(tmp_path / "none.xml", wheels=TENDON_WHEELS)
