@@ -72,6 +72,30 @@ def _video_options(args) -> dict | None:
     return options
 
 
+def add_robot_options(p: argparse.ArgumentParser) -> None:
+    """--robot PATH.xml --wheels RIGHT,LEFT [--base BODY]: a user's DDR under a DDR scenario."""
+    p.add_argument("--robot", default=None, metavar="PATH.xml",
+                   help="your own differential-drive MJCF instead of nhsim's DDR (needs --wheels)")
+    p.add_argument("--wheels", default=None, metavar="RIGHT,LEFT", help="the right and left wheel hinge joints")
+    p.add_argument("--base", default=None, metavar="BODY", help="the body whose +x is forward (default: the free body)")
+
+
+def own_robot(args):
+    """The user's :class:`nhsim.robots.DifferentialDrive` of --robot/--wheels/--base, or None."""
+    if args.robot is None:
+        if args.wheels is not None or args.base is not None:
+            raise ValueError("--wheels and --base describe a --robot PATH.xml; give --robot too")
+        return None
+    if args.wheels is None:
+        raise ValueError("--robot needs --wheels RIGHT,LEFT: the names of its right and left wheel hinge joints")
+    wheels = tuple(w.strip() for w in args.wheels.split(","))
+    if len(wheels) != 2 or not all(wheels):
+        raise ValueError(f"--wheels takes two joint names RIGHT,LEFT, got {args.wheels!r}")
+    from nhsim.robots.ddr import DifferentialDrive
+
+    return DifferentialDrive.from_mjcf(args.robot, wheels=wheels, base=args.base)
+
+
 def _cmd_run(args) -> int:
     import nhsim
     from nhsim.scenarios import get_scenario
@@ -84,8 +108,9 @@ def _cmd_run(args) -> int:
 
         check_options(**video)
         check_backend()
-    result = nhsim.run(args.scenario, plant=args.plant, friction=args.friction, mass=args.mass, damping=args.damping,
-                       duration=args.duration, **params)
+    robot = own_robot(args)
+    result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
+                       damping=args.damping, duration=args.duration, **params)
     out = Path(args.out) if args.out else Path("renders") / args.scenario
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
@@ -114,6 +139,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
+    add_robot_options(r)
     r.add_argument("--out", default=None, help="output folder (default renders/SCENARIO)")
     r.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen, MUJOCO_GL=egl by default)")
     r.add_argument("--size", default=None, metavar="WxH", help="video frame size in pixels (default 640x480)")

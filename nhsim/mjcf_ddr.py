@@ -211,7 +211,7 @@ def load(path: str | Path, *, wheels: tuple[str, str],
         model = mujoco.MjSpec.from_file(str(path)).compile()
     except Exception as e:  # MuJoCo reports parse and compile errors as ValueError, sometimes multi-line
         raise ValueError(f"cannot load {path}: {_one_line(str(e))}") from None
-    return model, derive(model, wheels=wheels, base=base, source=str(path))
+    return model, derive(model, wheels=wheels, base=base, source=str(path.resolve()))
 
 
 def _one_line(text: str) -> str:

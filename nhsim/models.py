@@ -23,7 +23,10 @@ def model_dir() -> Path:
 
 
 def scene_path(robot: str) -> Path:
-    """Path of ``scene.xml`` for a robot name; raises ValueError for an unknown robot."""
+    """Path of ``scene.xml`` for a robot name (or the path of a user's MJCF file, as given); raises
+    ValueError for an unknown robot."""
+    if robot.endswith(".xml") and Path(robot).is_file():
+        return Path(robot)
     if robot not in ROBOTS:
         raise ValueError(f"unknown robot {robot!r}; choose one of: {', '.join(sorted(ROBOTS))}")
     return model_dir() / ROBOTS[robot] / "scene.xml"

@@ -326,10 +326,10 @@ class MujocoPlant:
         period = t1 - self.t
         nsteps = max(1, int(round(period / self.dt)))
         layer = self.torque_layer
-        kernel_io = getattr(self.access, "kernel_io", None)
+        kernel_io = getattr(self.access, "kernel_io", lambda: None)()
         if (isinstance(self.backend, _Single) and self.fast and hasattr(layer, "kernel") and not layer.needs_dynamics
                 and kernel_io is not None and self.robot.channels == 2):
-            peak, saturated = self._steps_kernel(nsteps, *kernel_io())
+            peak, saturated = self._steps_kernel(nsteps, *kernel_io)
         else:
             peak, saturated = self._steps(nsteps)
         self.backend.check("simulation")

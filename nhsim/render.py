@@ -69,12 +69,17 @@ SIMPLIFY_TOL = 1e-3     # m, largest distance of a drawn path from the recorded 
 MAX_SEGMENTS = 1500     # per path; the tolerance grows until a path fits
 
 
+def scene_of(metrics: dict) -> str:
+    """What :func:`nhsim.load_spec` loads for a run's video: the robot's name, or a user's MJCF file."""
+    return metrics.get("robot_model", {}).get("source") or metrics["robot"]
+
+
 @dataclasses.dataclass(frozen=True)
 class FramePlan:
     """Everything needed to draw the frames of one run's video (picklable, numpy only).
 
     Attributes:
-      robot: Robot name for :func:`nhsim.load_spec`.
+      robot: Robot name, or a user's MJCF file, for :func:`nhsim.load_spec`.
       friction: Wheel-floor friction of the run (the model is compiled with it); None for a
         scene without a floor.
       width: Frame width (pixels).
@@ -292,8 +297,8 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
       ValueError: the trajectory lacks what a frame shows.
     """
     T, m = result.trajectory, result.metrics
-    spec = load_spec(m["robot"])
-    floor = spec.geom("floor") is not None
+    spec = load_spec(scene_of(m))
+    floor = spec.geom(m.get("robot_model", {}).get("floor_geom") or "floor") is not None
     missing = [k for k in ("t", "qpos", "qpos_ideal") + (("pose", "pose_ideal") if floor else ()) if k not in T]
     if missing:
         raise ValueError(f"a video needs the run's recorded {', '.join(missing)}; this result has "
@@ -331,7 +336,7 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
         view = np.array([0.0, 0.0, FOLLOW_DISTANCE, _follow_azimuth(pose_ideal), FOLLOW_ELEVATION])
         ribbon = FOLLOW_RIBBON
     return FramePlan(
-        robot=m["robot"], friction=float(m["friction"]), width=width, height=height, camera=camera, t=times,
+        robot=scene_of(m), friction=float(m["friction"]), width=width, height=height, camera=camera, t=times,
         qpos=_interpolate(t, np.asarray(T["qpos"], dtype=float), times),
         qpos_ideal=_interpolate(t, np.asarray(T["qpos_ideal"], dtype=float), times),
         drift=np.hypot(*(position - position_ideal).T), ideal_path=ideal_path, reference_path=reference_path,
@@ -419,7 +424,7 @@ class FrameRenderer:
 
     def __init__(self, plan: FramePlan):
         self.plan = plan
-        spec = load_spec(plan.robot, friction=plan.friction)
+        spec = load_spec(plan.robot, friction=None if plan.robot.endswith(".xml") else plan.friction)
         # The offscreen framebuffer must hold the frame; visual settings only, physics untouched.
         spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, plan.width)
         spec.visual.global_.offheight = max(spec.visual.global_.offheight, plan.height)

@@ -16,7 +16,7 @@ from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant
 from nhsim.results import RunResult
-from nhsim.robots import describe, robot_class
+from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
@@ -33,15 +33,18 @@ def _custom(planner: Planner, robot: str) -> Scenario:
                     goal=lambda v: None if v["goal"] is None else np.array(v["goal"]))
 
 
-def run(scenario: str | Planner, *, robot: str | None = None, plant: str = "mujoco", friction: float | None = None,
+def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
+        friction: float | None = None,
         mass: float | None = None, damping: float | None = None, duration: float | None = None,
         batch: int = 1, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
     Args:
       scenario: A scenario name (see ``nhsim list``) or a :class:`controllers.Planner`.
-      robot: For a user's planner, the robot it drives ("ddr" by default; "car", "disk"); a
-        scenario names its own.
+      robot: The robot: for a user's planner, a robot name ("ddr" by default; "car", "disk");
+        for any scenario or planner, a :class:`nhsim.robots.Robot` description of the scenario's
+        robot kind, e.g. a user's DDR from
+        ``nhsim.robots.DifferentialDrive.from_mjcf(path, wheels=(right, left))``.
       plant: "mujoco" (contact physics under the torque layer) or "ideal" (no-slip kinematics).
       friction: Wheel-floor friction coefficient (physics), default the scene's 1.0.
       mass: The chassis mass (kg), its inertia scaled with it; default the model's.
@@ -59,12 +62,14 @@ def run(scenario: str | Planner, *, robot: str | None = None, plant: str = "mujo
       ValueError: unknown scenario, robot, plant or parameter, a bad value.
       SimulationError: the simulation diverged.
     """
+    own = robot if isinstance(robot, Robot) else None
+    kind = own.name if own is not None else robot
     if isinstance(scenario, Planner):
-        spec = _custom(scenario, "ddr" if robot is None else robot)
+        spec = _custom(scenario, "ddr" if kind is None else kind)
     else:
         spec = get_scenario(scenario)
-        if robot is not None and robot != spec.robot:
-            raise ValueError(f"{spec.name} is a scenario of the {spec.robot}; robot= is for a user's planner")
+        if kind is not None and kind != spec.robot:
+            raise ValueError(f"{spec.name} is a scenario of the {spec.robot}, not of a {kind}")
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
     values = resolve(spec.all_params, params, scenario=spec.name)
@@ -74,9 +79,8 @@ def run(scenario: str | Planner, *, robot: str | None = None, plant: str = "mujo
             raise ValueError(f"{spec.name} runs on robot {spec.robot!r}, whose runner sets no {' or '.join(given)}; "
                              f"leave {' and '.join(given)} out")
         return spec.runner(spec, values, plant=plant, friction=friction, duration=duration, batch=batch)
-    edits = ModelEdits(mass=mass, damping=damping)
-    model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
-    robot_ = describe(spec.robot, model)
+    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping)
+    model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
     if duration is None:
@@ -92,6 +96,18 @@ def run(scenario: str | Planner, *, robot: str | None = None, plant: str = "mujo
         IdealPlant(robot_), planner, start=start, duration=duration, period=period)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall)
+
+
+def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping) -> Robot:
+    """The run's robot on its compiled model, with the model edits in effect."""
+    if own is None:
+        edits = ModelEdits(mass=mass, damping=damping)
+        model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
+        return describe(spec.robot, model)
+    edits = ModelEdits(friction=friction, mass=mass, damping=damping)
+    if edits == ModelEdits():
+        return own
+    return own.rebuild(edits.apply_spec(own.roles, own.source_spec()).compile())
 
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],

@@ -177,7 +177,7 @@ def test_recorded_slips_follow_the_ideal_model_formulas():
         data.joint("root").qpos = [*rng.normal(size=3), np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
         data.qvel[:] = rng.normal(size=model.nv)
         q, u = access.read(np.array([yaw]))
-        extras = access.sample(q, u)
+        extras = access.sample(q, u, np.zeros((1, 2)))
         (x, y, theta), (v, om) = q[0], u[0]
         vx, vy = data.joint("root").qvel[:2]
         w_r, w_l = data.joint("right_wheel").qvel[0], data.joint("left_wheel").qvel[0]

@@ -11,7 +11,8 @@ import mujoco
 
 from nhsim.robots.base import Accessor, Dynamics, Robot, RobotState, Roles, Views
 
-__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "ROBOT_CLASSES", "robot_class", "describe"]
+__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "ROBOT_CLASSES", "robot_class", "describe",
+           "DifferentialDrive"]
 
 # Built-in robot name -> "module:class" of its description.
 ROBOT_CLASSES = {"ddr": "nhsim.robots.ddr:DifferentialDrive", "car": "nhsim.robots.car:Car",
@@ -29,3 +30,11 @@ def robot_class(name: str) -> type[Robot]:
 def describe(name: str, model: mujoco.MjModel) -> Robot:
     """The description of built-in robot ``name`` on its compiled ``model``."""
     return robot_class(name)(model)
+
+
+def __getattr__(name: str):
+    if name == "DifferentialDrive":  # loaded on first use, as every description
+        from nhsim.robots.ddr import DifferentialDrive
+
+        return DifferentialDrive
+    raise AttributeError(f"module 'nhsim.robots' has no attribute {name!r}")

@@ -315,6 +315,16 @@ class Robot(abc.ABC):
                    chained: bool) -> dict[str, np.ndarray]:
         """The arrays of trajectory.npz from one run and the ideal plant's (under :meth:`named`)."""
 
+    def source_spec(self) -> mujoco.MjSpec:
+        """A fresh MjSpec of the scene this robot was read from (model edits start from it)."""
+        from nhsim.models import load_spec
+
+        return load_spec(self.name)
+
+    def rebuild(self, model: mujoco.MjModel) -> "Robot":
+        """The same robot's description on an edited compile of :meth:`source_spec`."""
+        return type(self)(model)
+
     def check_physics_start(self, start: np.ndarray) -> None:
         """Raises ValueError for start configurations the model cannot take (beyond a joint limit)."""
         del start

@@ -7,6 +7,7 @@ two wheel motors [right, left], which a rate loop drives at the no-slip wheel sp
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -16,7 +17,7 @@ from nhsim import kinematics as kin
 from nhsim.robot import CHASSIS, MOTORS, ROOT, WHEEL_JOINTS, DDRParams, ddr_params
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
 
-__all__ = ["DifferentialDrive", "remainder_2pi"]
+__all__ = ["DifferentialDrive", "DDRLayout", "remainder_2pi"]
 
 
 def remainder_2pi(x: np.ndarray) -> np.ndarray:
@@ -107,38 +108,163 @@ class MomentArms:
         return self.out
 
 
-class DifferentialDrive(Robot):
-    """nhsim's DDR (``models/ddr``): chassis on a free joint, two wheel hinges, two torque motors.
+@dataclasses.dataclass(frozen=True)
+class DDRLayout:
+    """Where a DDR's parts are in its model, by role (what differs between nhsim's DDR and a user's).
 
-    Channels are the wheels [right, left]; the rate loop tracks the wheel speeds.
+    Attributes:
+      free_body: The body carrying the free joint (the robot's root).
+      free_qposadr: The free joint's address in qpos (7 entries).
+      free_dofadr: Its address in qvel (6 entries).
+      wheel_joints: (right, left) wheel hinge names.
+      actuators: The actuators that move the wheels (the columns of W).
+      axis_sign: (2,) +1 where positive joint rotation drives the robot forward, else -1.
+      axle_offset: (3,) the axle midpoint in the free body's frame (m).
+      forward: (3,) forward (unit, horizontal at rest) in the free body's frame.
+      quat0: (4,) the free body's orientation at qpos0; a start pose turns it about the vertical.
+      height: The free body's height at qpos0 (m), kept when a start pose places the robot.
+      W_pinv: (k, 2) ctrl per unit wheel torque, joint convention.
+      roles: Element names for model edits.
+    """
+
+    free_body: str
+    free_qposadr: int
+    free_dofadr: int
+    wheel_joints: tuple[str, str]
+    actuators: tuple[str, ...]
+    axis_sign: tuple[float, float] = (1.0, 1.0)
+    axle_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    forward: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    quat0: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    height: float = 0.0
+    W_pinv: tuple[tuple[float, float], ...] = ((1.0, 0.0), (0.0, 1.0))
+    roles: Roles | None = None
+
+    @property
+    def simple(self) -> bool:
+        """The free body's origin is the axle midpoint, its +x forward, level at qpos0, and each motor
+        drives its own wheel joint forward with unit gain: nhsim's own DDR, read with its float-exact
+        fast formulas."""
+        return (self.axle_offset == (0.0, 0.0, 0.0) and self.forward == (1.0, 0.0, 0.0)
+                and self.quat0 == (1.0, 0.0, 0.0, 0.0) and self.axis_sign == (1.0, 1.0)
+                and self.W_pinv == ((1.0, 0.0), (0.0, 1.0)))
+
+
+def _builtin_layout(model: mujoco.MjModel) -> DDRLayout:
+    for name in MOTORS:
+        if model.actuator(name).trntype[0] != mujoco.mjtTrn.mjTRN_JOINT:
+            raise ValueError(f"actuator {name!r} must drive its wheel joint directly (joint transmission)")
+    root = model.joint(ROOT)
+    return DDRLayout(free_body=CHASSIS, free_qposadr=int(root.qposadr[0]), free_dofadr=int(root.dofadr[0]),
+                     wheel_joints=WHEEL_JOINTS, actuators=MOTORS, height=float(model.body(CHASSIS).pos[2]),
+                     roles=Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
+                                 wheel_geoms=("right_wheel_collision", "left_wheel_collision")))
+
+
+def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
+    """The layout of a user's DDR from its :class:`nhsim.mjcf_ddr.DDRDescription`."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    body = d.free_body_id
+    R, p = data.xmat[body].reshape(3, 3), data.xpos[body]
+    offset = R.T @ (np.asarray(d.axle_midpoint) - p)
+    forward = R.T @ np.asarray(d.forward)
+    forward = forward / np.linalg.norm(forward)
+
+    def clean(v):  # snap rounding noise of the frame transforms: exact 0 and +-1 where they are meant
+        return tuple(float(np.round(x)) if abs(x - np.round(x)) < 1e-12 else float(x) for x in v)
+
+    named = model.body(body).name
+    return DDRLayout(
+        free_body=named, free_qposadr=d.base_qposadr, free_dofadr=d.base_dofadr, wheel_joints=d.wheel_joints,
+        actuators=d.actuators, axis_sign=tuple(float(s) for s in d.axis_sign), axle_offset=clean(offset),
+        forward=clean(forward), quat0=tuple(float(x) for x in data.xquat[body]), height=float(p[2]),
+        W_pinv=tuple(tuple(float(x) for x in row) for row in d.W_pinv),
+        roles=Roles(chassis=named, wheel_joints=d.wheel_joints, wheel_geoms=tuple(g for gs in d.wheel_geoms for g in gs),
+                    floor=d.floor_geom))
+
+
+class DifferentialDrive(Robot):
+    """A differential drive robot: a chassis on a free joint, two wheel hinges, torque actuators.
+
+    Channels are the wheels [right, left] in the forward convention (positive drives the robot
+    forward); the rate loop tracks the wheel speeds. ``DifferentialDrive(model)`` is nhsim's own
+    DDR (``models/ddr``, read by its element names); :meth:`from_mjcf` reads a user's MJCF, whose
+    wheel radius, track, axes and signs, masses, inertias, actuator map and torque limits come from
+    the compiled model (:mod:`nhsim.mjcf_ddr`).
+
+    Args:
+      model: The compiled model.
+      description: A user's :class:`nhsim.mjcf_ddr.DDRDescription` of ``model``, or None for nhsim's DDR.
     """
 
     name = "ddr"
     n = 3
     roles = Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
-                  wheel_geoms=("right_wheel_collision", "left_wheel_collision"))
+                  wheel_geoms=("right_wheel_collision", "left_wheel_collision"))  # nhsim's DDR; a user's: its layout's
+
+    def __init__(self, model: mujoco.MjModel, *, description=None):
+        self.description = description
+        self.layout = _builtin_layout(model) if description is None else _mjcf_layout(model, description)
+        self.roles = self.layout.roles
+        super().__init__(model)
+
+    @classmethod
+    def from_mjcf(cls, path, *, wheels: tuple[str, str], base: str | None = None) -> "DifferentialDrive":
+        """A user's DDR from an MJCF file (a scene, or a bare robot); ValueError in one line naming
+        what cannot work (no free base, wheels that are not hinges, no torque actuators, ...)."""
+        from nhsim import mjcf_ddr
+
+        model, description = mjcf_ddr.load(path, wheels=tuple(wheels), base=base)
+        return cls(model, description=description)
 
     def read_params(self, model: mujoco.MjModel) -> DDRParams:
-        return ddr_params(model)
+        return ddr_params(model) if self.description is None else self.description.params()
+
+    def source_spec(self) -> mujoco.MjSpec:
+        if self.description is None:
+            return super().source_spec()
+        if self.description.source is None:
+            raise ValueError("this DDR was read from a compiled model, not a file: friction, mass and damping edits "
+                             "need DifferentialDrive.from_mjcf(path, ...)")
+        return mujoco.MjSpec.from_file(self.description.source)
+
+    def rebuild(self, model: mujoco.MjModel) -> "DifferentialDrive":
+        d = self.description
+        if d is None:
+            return type(self)(model)
+        from nhsim import mjcf_ddr
+
+        return type(self)(model, description=mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base_body,
+                                                              source=d.source))
 
     @property
     def torque_limit(self) -> np.ndarray:
-        return np.full(2, self.params.torque_limit)
-
-    def rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return kin.unicycle_rate(q, u)
+        if self.description is None:
+            return np.full(2, self.params.torque_limit)
+        return np.asarray(self.description.torque_limit, dtype=float)
 
     @property
     def rate_damping(self) -> np.ndarray:
-        return np.full(2, self.params.damping)
+        if self.description is None:
+            return np.full(2, self.params.damping)
+        return np.asarray(self.description.damping, dtype=float)
+
+    def rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return kin.unicycle_rate(q, u)
 
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
 
     def model_values(self) -> dict[str, float]:
-        from nhsim.metrics import ddr_model_values
+        if self.description is None:
+            from nhsim.metrics import ddr_model_values
 
-        return ddr_model_values(self.model)
+            return ddr_model_values(self.model)
+        return super().model_values()
+
+    def header(self) -> dict:
+        return {} if self.description is None else {"robot_model": self.description.as_dict()}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         from nhsim.runner import ddr_named
@@ -160,52 +286,120 @@ class DifferentialDrive(Robot):
         return {"wheel_angle": joint_angle, "lateral_slip": np.zeros(len(q)), "wheel_slip": np.zeros((len(q), 2))}
 
     def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
-        model = self.model
-        out = np.zeros((len(q), model.nq))
-        root = model.joint(ROOT).qposadr[0]
-        th = q[:, 2]
-        height = float(model.body(CHASSIS).pos[2])
-        out[:, root:root + 7] = np.stack(
-            [q[:, 0], q[:, 1], np.full(len(q), height), np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)], 1)
-        for k, name in enumerate(WHEEL_JOINTS):
-            out[:, model.joint(name).qposadr[0]] = joint_angle[:, k]
+        """The model's configuration (the rest of qpos at qpos0) for planar poses and wheel angles
+        (forward convention)."""
+        model, lay = self.model, self.layout
+        out = np.tile(model.qpos0, (len(q), 1))
+        root = lay.free_qposadr
+        if lay.simple:
+            th = q[:, 2]
+            out[:, root:root + 7] = np.stack(
+                [q[:, 0], q[:, 1], np.full(len(q), lay.height), np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)], 1)
+        else:
+            out[:, root:root + 7] = _place_free(lay, q, np.full(len(q), lay.height))
+        for k, name in enumerate(lay.wheel_joints):
+            out[:, model.joint(name).qposadr[0]] = lay.axis_sign[k] * joint_angle[:, k]
         return out
 
     def attach(self, views: Views) -> "_DDRAccessor":
         return _DDRAccessor(self, views)
 
 
+def _yaw_quat(theta: np.ndarray) -> np.ndarray:
+    return np.stack([np.cos(theta / 2), 0 * theta, 0 * theta, np.sin(theta / 2)], 1)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (B, 4) quaternions (w, x, y, z)."""
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], 1)
+
+
+def _rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(B, 3) R(quat) v for (B, 4) unit quaternions and a (3,) vector."""
+    w, x, y, z = quat.T
+    R = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                  np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                  np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+    return R @ np.asarray(v, dtype=float)
+
+
+def _heading0(lay: DDRLayout) -> float:
+    f = _rotate(np.array([lay.quat0]), lay.forward)[0]
+    return math.atan2(f[1], f[0])
+
+
+def _place_free(lay: DDRLayout, q: np.ndarray, height: np.ndarray) -> np.ndarray:
+    """(B, 7) free-joint qpos that puts the axle midpoint at (x, y) heading theta: qpos0's orientation
+    turned about the vertical, the free body at ``height``."""
+    quat = _quat_mul(_yaw_quat(q[:, 2] - _heading0(lay)), np.tile(lay.quat0, (len(q), 1)))
+    offset = _rotate(quat, lay.axle_offset)
+    return np.column_stack([q[:, 0] - offset[:, 0], q[:, 1] - offset[:, 1], height, quat])
+
+
 class _DDRAccessor(Accessor):
     def __init__(self, robot: DifferentialDrive, views: Views):
         super().__init__(robot, views)
-        model = robot.model
-        self.root_qpos, self.root_qvel = views.joint(ROOT).qpos, views.joint(ROOT).qvel
-        self.wheel_qpos = [views.joint(n).qpos for n in WHEEL_JOINTS]
-        self.wheel_qvel = [views.joint(n).qvel for n in WHEEL_JOINTS]
-        self.chassis_xmat = views.body(CHASSIS).xmat
+        model, lay = robot.model, robot.layout
+        qpos, qvel = views.field("qpos"), views.field("qvel")
+        self.root_qpos = qpos[:, lay.free_qposadr:lay.free_qposadr + 7]
+        self.root_qvel = qvel[:, lay.free_dofadr:lay.free_dofadr + 6]
+        self.wheel_qpos = [views.joint(n).qpos for n in lay.wheel_joints]
+        self.wheel_qvel = [views.joint(n).qvel for n in lay.wheel_joints]
+        self.chassis_xmat = views.field("xmat")[:, model.body(lay.free_body).id]
         self.ctrl = views.field("ctrl")
-        self.motor_ids = np.array([model.actuator(n).id for n in MOTORS])
-        self.rate_dofs = tuple(int(model.joint(n).dofadr[0]) for n in WHEEL_JOINTS)
+        self.motor_ids = np.array([model.actuator(n).id for n in lay.actuators])
+        self.rate_dofs = tuple(int(model.joint(n).dofadr[0]) for n in lay.wheel_joints)
+        self.sign = np.asarray(lay.axis_sign, dtype=float)
+        self.ctrl_map = np.asarray(lay.W_pinv, dtype=float) * self.sign  # ctrl = ctrl_map @ effort
+        self.simple = lay.simple
         self.batch = len(self.root_qpos)
         self._dense = None
 
     def place(self, q: np.ndarray) -> None:
-        place_planar(self.root_qpos, q)
+        if self.simple:
+            place_planar(self.root_qpos, q)
+        else:
+            self.root_qpos[:] = _place_free(self.robot.layout, q, self.root_qpos[:, 2].copy())
 
     def read(self, theta_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pose, v, yaw_rate = planar_pose(self.root_qpos, self.root_qvel, theta_prev)
+        if self.simple:
+            pose, v, yaw_rate = planar_pose(self.root_qpos, self.root_qvel, theta_prev)
+            self.axle_velocity = np.array(self.root_qvel[:, :2])
+        else:
+            pose, v, yaw_rate = self._read_offset(theta_prev)
         u = np.empty((self.batch, 2))
         u[:, 0], u[:, 1] = v, yaw_rate
         return pose, u
 
+    def _read_offset(self, theta_prev: np.ndarray):
+        """Pose and velocity of the axle midpoint when it is not the free body's origin."""
+        lay = self.robot.layout
+        quat, lin = self.root_qpos[:, 3:7], np.array(self.root_qvel[:, :3])
+        forward = _rotate(quat, lay.forward)
+        heading = np.arctan2(forward[:, 1], forward[:, 0])
+        theta = theta_prev + remainder_2pi(heading - theta_prev)
+        offset = _rotate(quat, lay.axle_offset)
+        omega = np.einsum("bij,bj->bi", _matrices(quat), self.root_qvel[:, 3:6])  # world angular velocity
+        axle = lin + np.cross(omega, offset)
+        pose = np.column_stack([self.root_qpos[:, 0] + offset[:, 0], self.root_qpos[:, 1] + offset[:, 1], theta])
+        self.axle_velocity, self.offset = axle[:, :2], offset
+        return pose, np.cos(theta) * axle[:, 0] + np.sin(theta) * axle[:, 1], omega[:, 2]
+
     def joint_rate(self) -> np.ndarray:
         wheels = np.empty((self.batch, 2))
         wheels[:, 0:1], wheels[:, 1:2] = self.wheel_qvel
-        return wheels
+        return wheels if self.simple else self.sign * wheels
 
     def dynamics(self, q: np.ndarray, u: np.ndarray) -> Dynamics:
         """The arrays are buffers rewritten every step (their structural zeros and constant entries
-        set once): a layer must not keep them across steps."""
+        set once): a layer must not keep them across steps.
+
+        G over the free joint (origin velocity in the world, angular velocity in the body frame) and
+        the wheels: the axle midpoint moves at v along the heading, so the origin, offset from it by
+        R p, at v h - omega e_z x R p; the wheels spin at sign (v +- b omega) / r."""
         if self._dense is None:
             self._make_buffers()
         views, rd, G, Gdot_u = self.views, self.root_dof, self.G, self.Gdot_u
@@ -215,31 +409,69 @@ class _DDRAccessor(Accessor):
         vw = u[:, 0] * u[:, 1]
         np.multiply(vw, -s, out=Gdot_u[:, rd])
         np.multiply(vw, c, out=Gdot_u[:, rd + 1])
+        if not self.simple:
+            offset = self.offset
+            G[:, rd, 1], G[:, rd + 1, 1] = offset[:, 1], -offset[:, 0]
+            w2 = u[:, 1] * u[:, 1]
+            Gdot_u[:, rd] += w2 * offset[:, 0]
+            Gdot_u[:, rd + 1] += w2 * offset[:, 1]
         return Dynamics(mass_matrix=self._dense(views.field("M")),
                         bias=views.field("qfrc_bias") - views.field("qfrc_passive"),
                         actuator_moment=self._moment(), G=G, Gdot_u=Gdot_u)
 
     def _make_buffers(self) -> None:
         model, p, B = self.robot.model, self.robot.params, self.batch
-        self.root_dof = int(model.joint(ROOT).dofadr[0])
+        self.root_dof = self.robot.layout.free_dofadr
         self._dense = DenseMass(model, B)
-        self._moment = MomentArms(model, self.views, MOTORS, B)
+        if self.simple:
+            self._moment = MomentArms(model, self.views, self.robot.layout.actuators, B)
+        else:
+            self._moment = _MappedMoments(model, self.views, self.motor_ids, self.ctrl_map, B)
         self.G = np.zeros((B, model.nv, 2))
-        for dof, sign in zip(self.rate_dofs, (1.0, -1.0)):
-            self.G[:, dof] = (1.0 / p.r, sign * p.b / p.r)
+        for dof, sign, lr in zip(self.rate_dofs, self.sign, (1.0, -1.0)):
+            self.G[:, dof] = (sign / p.r, sign * lr * p.b / p.r) if not self.simple else (1.0 / p.r, lr * p.b / p.r)
         self.Gdot_u = np.zeros((B, model.nv))
 
     def apply(self, effort: np.ndarray) -> None:
-        self.ctrl[:, self.motor_ids] = effort
+        if self.simple:
+            self.ctrl[:, self.motor_ids] = effort
+        else:
+            self.ctrl[:, self.motor_ids] = effort @ self.ctrl_map.T
 
-    def kernel_io(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
-        """(qvel addresses, ctrl indices) of the two channels: the scalar fast path's plain joint rates."""
-        return self.rate_dofs, tuple(int(i) for i in self.motor_ids)
+    def kernel_io(self) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+        """(qvel addresses, ctrl indices) of the two channels for the scalar fast path, when they are
+        plain joint rates and plain motors (nhsim's DDR); else None."""
+        return (self.rate_dofs, tuple(int(i) for i in self.motor_ids)) if self.simple else None
 
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
         p = self.robot.params
         speeds = self.joint_rate()
         centre = u[:, :1] + np.array([p.b, -p.b]) * u[:, 1:]
-        return {"wheel_angle": np.concatenate([self.wheel_qpos[0], self.wheel_qpos[1]], axis=1),
-                "lateral_slip": kin.lateral_velocity(q, np.array(self.root_qvel[:, :2])),
+        angles = np.concatenate([self.wheel_qpos[0], self.wheel_qpos[1]], axis=1)
+        return {"wheel_angle": angles if self.simple else self.sign * angles,
+                "lateral_slip": kin.lateral_velocity(q, self.axle_velocity),
                 "wheel_slip": p.r * speeds - centre}
+
+
+def _matrices(quat: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) rotation matrices of (B, 4) unit quaternions."""
+    return np.stack([_rotate(quat, e) for e in np.eye(3)], axis=-1)
+
+
+class _MappedMoments:
+    """(B, nv, 2) moment arms of the two wheel channels through any actuators (tendons included):
+    the actuators' dense moments times the ctrl each channel's unit effort sets."""
+
+    def __init__(self, model: mujoco.MjModel, views: Views, ids: np.ndarray, ctrl_map: np.ndarray, batch: int):
+        self.model, self.views, self.ids, self.ctrl_map = model, views, ids, ctrl_map
+        self.dense = np.zeros((model.nu, model.nv))
+        self.out = np.zeros((batch, model.nv, 2))
+
+    def __call__(self) -> np.ndarray:
+        v = self.views
+        values, rownnz = v.field("actuator_moment"), v.field("moment_rownnz")
+        rowadr, colind = v.field("moment_rowadr"), v.field("moment_colind")
+        for i in range(len(self.out)):
+            mujoco.mju_sparse2dense(self.dense, values[i], rownnz[i], rowadr[i], colind[i])
+            self.out[i] = self.dense[self.ids].T @ self.ctrl_map
+        return self.out
