@@ -51,7 +51,7 @@ from typing import Any, Callable, Iterable, Sequence
 import mujoco
 import numpy as np
 
-from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value
+from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
 from nhsim.loop import first_robot, planner_period, simulate
 
 from nhsim.models import load_model, load_spec, scene_path
@@ -152,6 +152,41 @@ def _unique(name: str, values: list) -> tuple:
 
 
 @dataclasses.dataclass(frozen=True)
+class RobotFile:
+    """A user's DDR for a sweep: its MJCF file and wheel joints (see ``nhsim run --robot``).
+
+    Attributes:
+      source: The MJCF file (absolute path).
+      wheels: (right, left) wheel hinge joint names.
+      base: The body whose +x is forward, or None for the free body.
+    """
+
+    source: str
+    wheels: tuple[str, str]
+    base: str | None = None
+
+    def describe(self) -> dict[str, Any]:
+        return {"source": self.source, "wheels": list(self.wheels), "base": self.base}
+
+
+_ROBOTS: dict[Any, Any] = {}
+
+
+def base_robot(grid: "Grid"):
+    """The grid's robot on its unedited model (cached per process): nhsim's, or the user's."""
+    key = (get_scenario(grid.scenario).robot, grid.robot)
+    if key not in _ROBOTS:
+        if grid.robot is None:
+            _ROBOTS[key] = describe(key[0], load_model(key[0]))
+        else:
+            from nhsim.robots.ddr import DifferentialDrive
+
+            _ROBOTS[key] = DifferentialDrive.from_mjcf(grid.robot.source, wheels=grid.robot.wheels,
+                                                       base=grid.robot.base)
+    return _ROBOTS[key]
+
+
+@dataclasses.dataclass(frozen=True)
 class Grid:
     """A sweep's definition: the product of its axes over a scenario with fixed settings.
 
@@ -161,6 +196,7 @@ class Grid:
       fixed: Scenario parameters set for every point (name, value) pairs.
       plant: "mujoco" or "ideal".
       duration: Simulated seconds, or None for the scenario's (which may depend on a swept tf).
+      robot: A user's DDR (:class:`RobotFile`) for a DDR scenario, or None for nhsim's robot.
     """
 
     scenario: str
@@ -168,6 +204,7 @@ class Grid:
     fixed: tuple[tuple[str, Any], ...] = ()
     plant: str = "mujoco"
     duration: float | None = None
+    robot: RobotFile | None = None
 
     def __post_init__(self):
         spec = get_scenario(self.scenario)
@@ -190,7 +227,13 @@ class Grid:
             raise ValueError(f"{self.scenario} runs on robot {spec.robot!r}: of the model parameters "
                              f"only friction can be swept there")
         resolve(spec.all_params, dict(self.fixed), scenario=spec.name)
-        if "friction" in model_axes:  # e.g. a scene without a floor has no friction to sweep
+        if self.robot is not None:
+            if spec.robot != "ddr":
+                raise ValueError(f"--robot is a user's DDR; {self.scenario} is a scenario of the {spec.robot}")
+            robot = base_robot(self)
+            if "friction" in model_axes:
+                friction_geoms(robot.model, robot.roles)
+        elif "friction" in model_axes:  # e.g. a scene without a floor has no friction to sweep
             load_spec(spec.robot, friction=next(a for a in self.axes if a.name == "friction").values[0])
 
     @property
@@ -221,6 +264,7 @@ class Grid:
                       "values": [a.text(v) for v in a.values]} for a in self.axes],
             "fixed": {k: Axis(k, (), False).text(v) for k, v in self.fixed},
             "points": self.size,
+            **({} if self.robot is None else {"robot": self.robot.describe()}),
         }
 
     def digest(self) -> str:
@@ -260,25 +304,27 @@ class _Setup:
     duration: float
     period: float
     dt: float
+    robot: Any  # the robot on its unedited model
 
 
 def _setup(grid: Grid, index: int) -> _Setup:
     spec = get_scenario(grid.scenario)
     values, _ = grid.values(index)
     duration = spec.duration(values) if grid.duration is None else float(grid.duration)
-    dt = float(load_model(spec.robot).opt.timestep)
+    dt = float(base_robot(grid).model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    return _Setup(spec, values, duration, period, dt)
+    return _Setup(spec, values, duration, period, dt, base_robot(grid))
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):
-    return describe(s.spec.robot, model)
+    """The sweep's robot on a point's own compiled model."""
+    return s.robot.rebuild(model)
 
 
 def ideal_reference(grid: Grid, index: int) -> dict[str, np.ndarray] | str:
     """The ideal plant's run for point ``index``'s planner: arrays (N, ...), or why it failed."""
     s = _setup(grid, index)
-    robot = _robot(s, load_model(s.spec.robot))
+    robot = s.robot
     start = robot.start_configuration(s.values)[None, :]
     try:
         traj = simulate(IdealPlant(robot), s.spec.planner(robot.planner_values(s.values)), start=start,
@@ -371,9 +417,8 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
         timing["ideal_s"] = time.perf_counter() - wall
     if isinstance(ideal, str):
         return [_row(grid, i, error=ideal) for i in points], timing
-    model = load_model(s.spec.robot)
-    robot = _robot(s, model)
-    roles = robot.roles
+    robot = s.robot
+    model, roles = robot.model, robot.roles
     columns = {name: None for name in MODEL_PARAMS}
     for name in MODEL_PARAMS:
         if any(name in grid.values(i)[1] for i in points):
@@ -382,7 +427,7 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
         rows = []
         for k, i in enumerate(points):
             edits = ModelEdits(**{name: None if col is None else col[k] for name, col in columns.items()})
-            model_i = model if edits == ModelEdits() else edits.apply_spec(roles, load_spec(s.spec.robot)).compile()
+            model_i = model if edits == ModelEdits() else edits.apply_spec(roles, robot.source_spec()).compile()
             rows.append(_row(grid, i, metrics=_metrics(s, "ideal", ideal, ideal, model_i)))
         return rows, timing
     layer = make_torque_layer(s.values, robot)
@@ -493,9 +538,12 @@ def _versions() -> dict[str, str]:
     return {"nhsim": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
 
 
-def _model_digest(robot: str) -> str:
+def _model_digest(robot: str, grid: Grid | None = None) -> str:
+    """A hash of the MJCF files the sweep's robot is read from (its folder's, or the user's file)."""
     h = hashlib.sha256()
-    for path in sorted(scene_path(robot).parent.glob("*.xml")):
+    files = [Path(grid.robot.source)] if grid is not None and grid.robot is not None else \
+        sorted(scene_path(robot).parent.glob("*.xml"))
+    for path in files:
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -527,7 +575,7 @@ class _Folder:
             axes = ", ".join(f"{a['name']}[{len(a['values'])}]" for a in old.get("axes", []))
             raise ValueError(f"{self.out} holds another sweep ({old.get('scenario')} over {axes or '?'}, "
                              f"grid {meta.get('grid_hash')}; this one is {grid.digest()}): use another --out")
-        if meta.get("model_hash") != _model_digest(robot):
+        if meta.get("model_hash") != _model_digest(robot, grid):
             raise ValueError(f"{self.out} was swept on another version of the {robot} MJCF; use another --out")
         if meta.get("versions", {}).get("mujoco") != mujoco.__version__:
             raise ValueError(f"{self.out} was swept with mujoco {meta.get('versions', {}).get('mujoco')}, "
@@ -565,7 +613,7 @@ class _Folder:
             "grid_hash": self.grid.digest(),
             "example": spec.example,
             "robot": spec.robot,
-            "model_hash": _model_digest(spec.robot),
+            "model_hash": _model_digest(spec.robot, self.grid),
             "base_params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in base.items() if k not in swept},
             "versions": _versions(),
             "progress": {"points": self.grid.size, "done": len(self.rows), "ok": ok,

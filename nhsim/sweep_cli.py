@@ -31,6 +31,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--param", action="append", required=True, metavar="NAME=VALUES",
                    help="a swept parameter (repeatable): NAME=START:STOP:COUNT or NAME=A,B,C")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="a fixed scenario parameter (repeatable)")
+    from nhsim.cli import add_robot_options
+
+    add_robot_options(p)
     p.add_argument("--plant", default="mujoco", choices=("mujoco", "ideal"))
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--out", default=None, help="output folder (default renders/SCENARIO-sweep)")
@@ -67,8 +70,14 @@ def _cmd_sweep(args) -> int:
 
     scenario = get_scenario(args.scenario)
     axes = tuple(parse_axis(text, scenario) for text in args.param)
+    from nhsim.cli import own_robot
+    from nhsim.sweep import RobotFile
+
+    own = own_robot(args)  # refuses a bad file or wheels in one line before anything is written
+    robot = None if own is None else RobotFile(source=own.description.source, wheels=own.description.wheel_joints,
+                                               base=args.base)
     grid = Grid(scenario=scenario.name, axes=axes, fixed=_fixed(scenario, args.set or []), plant=args.plant,
-                duration=args.duration)
+                duration=args.duration, robot=robot)
     out = Path(args.out) if args.out else Path("renders") / f"{scenario.name}-sweep"
     result = sweep(grid, out=out, batch=args.batch, threads=args.threads, executor=args.executor,
                    address=args.address, progress=args.progress)

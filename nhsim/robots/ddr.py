@@ -317,13 +317,18 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], 1)
 
 
-def _rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """(B, 3) R(quat) v for (B, 4) unit quaternions and a (3,) vector."""
-    w, x, y, z = quat.T
-    R = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                  np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                  np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
-    return R @ np.asarray(v, dtype=float)
+def _rotate(quat: np.ndarray, v) -> np.ndarray:
+    """(B, 3) R(quat) v for (B, 4) unit quaternions and a (3,) or (B, 3) vector.
+
+    Written out elementwise (no matmul), so a row rounds the same whatever the batch size."""
+    w, x, y, z = quat.T.copy()
+    v = np.broadcast_to(np.asarray(v, dtype=float), (len(w), 3))
+    a, b, c = v[:, 0], v[:, 1], v[:, 2]
+    out = np.empty((len(w), 3))
+    out[:, 0] = (1 - 2 * (y * y + z * z)) * a + 2 * (x * y - w * z) * b + 2 * (x * z + w * y) * c
+    out[:, 1] = 2 * (x * y + w * z) * a + (1 - 2 * (x * x + z * z)) * b + 2 * (y * z - w * x) * c
+    out[:, 2] = 2 * (x * z - w * y) * a + 2 * (y * z + w * x) * b + (1 - 2 * (x * x + y * y)) * c
+    return out
 
 
 def _heading0(lay: DDRLayout) -> float:
@@ -379,11 +384,13 @@ class _DDRAccessor(Accessor):
         lay = self.robot.layout
         quat, lin = self.root_qpos[:, 3:7], np.array(self.root_qvel[:, :3])
         forward = _rotate(quat, lay.forward)
-        heading = np.arctan2(forward[:, 1], forward[:, 0])
+        heading = np.fromiter(map(math.atan2, forward[:, 1].tolist(), forward[:, 0].tolist()), float, len(forward))
         theta = theta_prev + remainder_2pi(heading - theta_prev)
         offset = _rotate(quat, lay.axle_offset)
-        omega = np.einsum("bij,bj->bi", _matrices(quat), self.root_qvel[:, 3:6])  # world angular velocity
-        axle = lin + np.cross(omega, offset)
+        omega = _rotate(quat, np.array(self.root_qvel[:, 3:6]))  # world angular velocity
+        axle = lin.copy()
+        axle[:, 0] += omega[:, 1] * offset[:, 2] - omega[:, 2] * offset[:, 1]
+        axle[:, 1] += omega[:, 2] * offset[:, 0] - omega[:, 0] * offset[:, 2]
         pose = np.column_stack([self.root_qpos[:, 0] + offset[:, 0], self.root_qpos[:, 1] + offset[:, 1], theta])
         self.axle_velocity, self.offset = axle[:, :2], offset
         return pose, np.cos(theta) * axle[:, 0] + np.sin(theta) * axle[:, 1], omega[:, 2]
@@ -436,7 +443,8 @@ class _DDRAccessor(Accessor):
         if self.simple:
             self.ctrl[:, self.motor_ids] = effort
         else:
-            self.ctrl[:, self.motor_ids] = effort @ self.ctrl_map.T
+            m = self.ctrl_map  # (k, 2): elementwise, so a row rounds the same whatever the batch
+            self.ctrl[:, self.motor_ids] = effort[:, :1] * m[:, 0] + effort[:, 1:] * m[:, 1]
 
     def kernel_io(self) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
         """(qvel addresses, ctrl indices) of the two channels for the scalar fast path, when they are
@@ -451,11 +459,6 @@ class _DDRAccessor(Accessor):
         return {"wheel_angle": angles if self.simple else self.sign * angles,
                 "lateral_slip": kin.lateral_velocity(q, self.axle_velocity),
                 "wheel_slip": p.r * speeds - centre}
-
-
-def _matrices(quat: np.ndarray) -> np.ndarray:
-    """(B, 3, 3) rotation matrices of (B, 4) unit quaternions."""
-    return np.stack([_rotate(quat, e) for e in np.eye(3)], axis=-1)
 
 
 class _MappedMoments:
