@@ -466,7 +466,10 @@ class _MappedMoments:
     the actuators' dense moments times the ctrl each channel's unit effort sets."""
 
     def __init__(self, model: mujoco.MjModel, views: Views, ids: np.ndarray, ctrl_map: np.ndarray, batch: int):
-        self.model, self.views, self.ids, self.ctrl_map = model, views, ids, ctrl_map
+        self.model, self.views, self.ids = model, views, ids
+        # qfrc_actuator = moment^T (gain ctrl) for the torque motors a user's DDR may have (mjcf_ddr
+        # refuses any other kind), so a channel's moment arm is moment^T diag(gain) ctrl_map.
+        self.ctrl_map = model.actuator_gainprm[ids, 0][:, None] * ctrl_map
         self.dense = np.zeros((model.nu, model.nv))
         self.out = np.zeros((batch, model.nv, 2))
 
