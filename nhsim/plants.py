@@ -279,6 +279,8 @@ class MujocoPlant:
         if backend == "single":
             self.backend = _Single(self.model, needs=needs)
         else:
+            if persistent is None and robot.reads_step_fields:
+                persistent = True
             self.backend = _Batch(self.model, needs=needs, batch=batch, nthread=nthread, persistent=persistent)
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)

@@ -195,6 +195,8 @@ class Robot(abc.ABC):
       channels: Number of torque channels k (what a torque layer outputs).
       heading: Index of the heading angle in q (kept continuous on physics).
       roles: Element names by role, for model edits (:class:`nhsim.edits.ModelEdits`).
+      reads_step_fields: Whether the accessor records fields of the last step (a batch then keeps
+        one MjData per simulation).
     """
 
     name: str
@@ -203,6 +205,9 @@ class Robot(abc.ABC):
     channels: int = 2
     heading: int = 2
     roles: "Roles"
+    # The accessor's sample reads fields the last step derived (an actuator's force), which only a
+    # batch keeping one MjData per simulation holds.
+    reads_step_fields: bool = False
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model

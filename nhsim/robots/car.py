@@ -31,6 +31,7 @@ class Car(Robot):
     n = 4
     channels = 1
     driven = (0,)
+    reads_step_fields = True  # the steering servo's force
     roles = Roles(chassis=CHASSIS, wheel_joints=(*REAR_WHEELS, *FRONT_WHEELS),
                   wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)))
 
