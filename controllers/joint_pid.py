@@ -60,9 +60,19 @@ class JointRatePID(TorqueController):
         self.targets, self.channels = targets, channels
         self.limit = _per_channel("torque_limit", torque_limit, channels, positive=True)
         self.kp, self.ki, self.kd = (_per_channel(n, v, channels) for n, v in (("kp", kp), ("ki", ki), ("kd", kd)))
-        self.damping = (_per_channel("damping", damping, channels) if np.ndim(damping) < 2
-                        else _batch_damping(damping, channels))
+        self.damping = damping
         self.reset(1)
+
+    @property
+    def damping(self) -> np.ndarray:
+        """(k,) or (B, k) joint damping fed forward (N m s/rad); may be set per robot of a batch."""
+        return self._damping
+
+    @damping.setter
+    def damping(self, value) -> None:
+        self._damping = (_per_channel("damping", value, self.channels) if np.ndim(value) < 2
+                         else _batch_damping(value, self.channels))
+        self._gains = None  # the scalar kernel's per-channel floats, rebuilt on next use
 
     def reset(self, batch: int) -> None:
         self.integral = np.zeros((batch, self.channels))
@@ -102,8 +112,10 @@ class _PIDKernel:
         self.pid, self.target, self.dt = pid, target, dt
         self.integral = pid.integral[0].tolist()
         self.previous = None if pid.previous is None else pid.previous[0].tolist()
-        rows = [np.broadcast_to(a, (1, pid.channels))[0] for a in (pid.kp, pid.ki, pid.kd, pid.damping, pid.limit)]
-        self.gains = [tuple(float(a[i]) for a in rows) for i in range(pid.channels)]
+        if pid._gains is None:
+            rows = [np.broadcast_to(a, (1, pid.channels))[0] for a in (pid.kp, pid.ki, pid.kd, pid.damping, pid.limit)]
+            pid._gains = [tuple(float(a[i]) for a in rows) for i in range(pid.channels)]
+        self.gains = pid._gains
         self.derivative = bool(pid.kd.any())
 
     def __call__(self, a: float, b: float) -> tuple[float, float]:

@@ -42,6 +42,8 @@ def planar_pose(root_qpos: np.ndarray, root_qvel: np.ndarray, theta_prev: np.nda
     does not (it differs from libm in the last bit for about 1 % of inputs), so the yaw uses
     ``math.atan2`` element by element.
     """
+    if len(root_qpos) == 1:
+        return _planar_pose_one(root_qpos, root_qvel, theta_prev)
     x, y, _, w, qx, qy, qz = root_qpos.T.copy()
     vx, vy, _, ax, ay, az = root_qvel.T.copy()
     yaw = np.fromiter(map(math.atan2, (2.0 * (w * qz + qx * qy)).tolist(),
@@ -53,6 +55,19 @@ def planar_pose(root_qpos: np.ndarray, root_qvel: np.ndarray, theta_prev: np.nda
     # World z-component of the body-frame angular velocity: third row of R(q).
     yaw_rate = 2.0 * (qx * qz - w * qy) * ax + 2.0 * (qy * qz + w * qx) * ay + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
     return pose, v, yaw_rate
+
+
+def _planar_pose_one(root_qpos: np.ndarray, root_qvel: np.ndarray, theta_prev: np.ndarray):
+    """:func:`planar_pose` for one robot in Python floats: the same operations, the same bits
+    (tests hold a batch row equal to the single run), a tenth of the time."""
+    x, y, _, w, qx, qy, qz = root_qpos[0].tolist()
+    vx, vy, _, ax, ay, az = root_qvel[0].tolist()
+    prev = float(theta_prev[0])
+    yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    theta = prev + math.remainder(yaw - prev, 2.0 * math.pi)
+    v = math.cos(theta) * vx + math.sin(theta) * vy
+    yaw_rate = 2.0 * (qx * qz - w * qy) * ax + 2.0 * (qy * qz + w * qx) * ay + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
+    return np.array([[x, y, theta]]), np.array([v]), np.array([yaw_rate])
 
 
 def place_planar(root_qpos: np.ndarray, q: np.ndarray) -> None:
