@@ -20,7 +20,7 @@ from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario, make_torque_layer
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "run_result", "PLANTS", "ddr_trajectory", "ddr_named"]
+__all__ = ["run", "run_result", "PLANTS", "CORE_KEYS", "core_trajectory", "ddr_trajectory", "ddr_named"]
 
 PLANTS = ("mujoco", "ideal")
 
@@ -130,6 +130,7 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
       period: Planner period (s).
       wall: Wall time of the physics (s), or None to leave timing out (a sweep row).
     """
+    core = core_trajectory(one, one_ideal)
     one, one_ideal = robot.named(one), robot.named(one_ideal)
     reference = planner.reference(one["t"])
     metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
@@ -138,10 +139,24 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference))
     if wall is not None:
         metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
-    trajectory = robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)
+    trajectory = {**core, **robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)}
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+CORE_KEYS = ("t", "q", "q_ideal", "u", "u_cmd", "u_cmd_ideal", "joint_rate", "joint_rate_cmd", "torque", "qpos",
+             "qpos_ideal")
+
+
+def core_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The keys every robot's trajectory.npz has (:data:`CORE_KEYS`), from the plants' own names:
+    q (N, n) and u (N, m) in the chapter's coordinates, the torque channels' joint rates and their
+    no-slip targets (N, k), the channel efforts (N, k), MuJoCo's qpos on both plants. A robot adds
+    its own keys (and may give ``torque`` per actuator)."""
+    return {"t": one["t"], "q": one["q"], "q_ideal": one_ideal["q"], "u": one["u"], "u_cmd": one["u_cmd"],
+            "u_cmd_ideal": one_ideal["u_cmd"], "joint_rate": one["joint_rate"], "joint_rate_cmd": one["joint_rate_cmd"],
+            "torque": one["torque"], "qpos": one["qpos"], "qpos_ideal": one_ideal["qpos"]}
 
 
 def ddr_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
