@@ -10,7 +10,6 @@ from __future__ import annotations
 import abc
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from controllers.base import Planner
 from nhsim.kinematics import chain_rate, to_chained, unicycle_inputs
@@ -96,6 +95,8 @@ def integrate_chain(z0: np.ndarray, plan: ChainInputs, t: np.ndarray, *, rtol: f
     for a, b in zip(edges[:-1], edges[1:]):
         inside = (t > a) & (t <= b)
         t_eval = np.union1d(t[inside], [b])  # always end on the segment's edge
+        from scipy.integrate import solve_ivp  # SciPy only when a plan is integrated, not at import
+
         sol = solve_ivp(rhs, (a, b), z, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"chain integration failed on [{a}, {b}] s: {sol.message}")

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from controllers.base import Planner
 
@@ -111,6 +110,8 @@ class TimeScaled(Planner):
             return self.scale * tau
         if tau <= 0:
             return 0.0
+        from scipy.optimize import brentq  # SciPy only when a time is inverted, not at import
+
         return float(brentq(lambda t: float(self.tau(np.array([t]))[0][0]) - tau, 0.0, self.scale * self.horizon,
                             xtol=1e-14, rtol=4 * np.finfo(float).eps))
 
