@@ -280,20 +280,34 @@ def test_ideal_reference_once_per_planner(monkeypatch):
     assert rows[0]["drift_final_m"] != rows[2]["drift_final_m"]  # kp_w 0.8 vs 1.6, same tf and friction
 
 
-def test_other_robots_sweep_through_their_own_runner():
-    """A scenario with its own runner (here the kinematic car) runs point by point through
-    `nhsim.run`: its rows are those runs' metrics. Mass and damping are the DDR's; a scene
-    without a floor has no friction to sweep."""
-    car = get_scenario("car-flatness")
-    g = Grid("car-flatness", (parse_axis("friction=0.3,1.0", car),), duration=1.0)
+@pytest.mark.parametrize("scenario, inner", [("car-flatness", "pid"), ("car-flatness", "fl"), ("disk-polar", "pid")])
+def test_other_robots_sweep_in_batches_equal_to_single_runs(scenario, inner):
+    """The car and the disk sweep as the DDR does: a friction x mass x damping grid runs as one
+    mujoco.batch, and every row equals `nhsim.run` with its friction, mass and damping to the last
+    bit (the batch sets each simulation's model as ModelEdits sets the run's MjSpec). The mass
+    matters: at every friction and damping the two masses drift apart differently."""
+    spec = get_scenario(scenario)
+    axes = tuple(parse_axis(a, spec) for a in ("friction=0.3,1.0", "mass=1.5,2.5", "damping=0.002,0.02"))
+    g = Grid(scenario, axes, fixed=(("inner", inner),), duration=0.6)
+    assert len(plan_batches(g, range(g.size), batch=256)) == 1
     rows = sweep(g, progress=False).rows
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows.values())
     for row in rows.values():
-        run = flatten(nhsim.run("car-flatness", friction=row["friction"], duration=1.0).metrics)
-        assert metrics_of(row, ()) == run
-    with pytest.raises(ValueError, match="only friction"):
-        Grid("car-flatness", (parse_axis("mass=8,9", car),))
-    with pytest.raises(ValueError, match="runner sets no mass or damping"):  # nor can a single run
-        nhsim.run("car-flatness", mass=8.0, damping=0.02, duration=1.0)
+        run = flatten(nhsim.run(scenario, friction=row["friction"], mass=row["mass"], damping=row["damping"],
+                                duration=0.6, inner=inner).metrics)
+        ours = metrics_of(row, ("friction", "mass", "damping"))
+        ours["friction"] = row["friction"]
+        assert set(ours) == set(run)
+        for key, value in run.items():
+            assert ours[key] == value, (row["point"], key)
+    by_mass = {}
+    for r in rows.values():
+        by_mass.setdefault((r["friction"], r["damping"]), set()).add(r["drift_final_m"])
+    assert all(len(drifts) == 2 for drifts in by_mass.values())  # the mass changes every run
+    assert {r["chassis_mass_kg"] for r in rows.values()} == {1.5, 2.5}
+
+
+def test_a_scene_without_a_floor_has_no_friction_to_sweep():
     with pytest.raises(ValueError, match="friction"):
         hopper = get_scenario("hopper-reorient")
         Grid("hopper-reorient", (parse_axis("friction=0.5,1", hopper),))
