@@ -75,7 +75,7 @@ class TorqueController(abc.ABC):
         """Wheel torques for one physics step.
 
         Args:
-          state: :class:`nhsim.robot.DDRState` of the batch.
+          state: :class:`nhsim.robots.RobotState` of the batch.
           u_cmd: (B, 2) commanded [v_d, omega_d].
           u_cmd_rate: (B, 2) time derivative of the command (m/s^2, rad/s^2).
           dt: Physics timestep (s).

@@ -1,18 +1,17 @@
-"""The accessor layer: domain names for a compiled DDR model and its state.
+"""nhsim's DDR's parameters read from its compiled model by element name, and inertia helpers.
 
-Controllers never index ``qpos``; they read :class:`DDRState` fields, which the plants
-fill through MuJoCo's named access.
+The DDR's description under the one stack (its accessor, the state a torque layer reads) is
+:class:`nhsim.robots.ddr.DifferentialDrive`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import mujoco
 import numpy as np
 
-__all__ = ["DDRParams", "DDRState", "Dynamics", "ddr_params", "yaw", "quat_to_mat", "body_inertia"]
+__all__ = ["DDRParams", "ddr_params", "quat_to_mat", "body_inertia"]
 
 # Element names of the DDR model (models/ddr/ddr.xml).
 CHASSIS = "chassis"
@@ -82,47 +81,3 @@ def ddr_params(model: mujoco.MjModel) -> DDRParams:
     motor = model.actuator("right_motor")
     limit = float(motor.ctrlrange[1] * motor.gear[0])
     return DDRParams(r=r, b=b, m=m, J=J, wheel_spin_inertia=spin, damping=damping, torque_limit=limit)
-
-
-def yaw(w: float, x: float, y: float, z: float) -> float:
-    """Heading (rad, wrapped) of a body whose orientation is the quaternion (w, x, y, z)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-@dataclasses.dataclass
-class DDRState:
-    """What a controller may read about a batch of B robots. Arrays are views or copies.
-
-    Attributes:
-      t: Time (s).
-      pose: (B, 3) [x, y, theta] of the axle midpoint (theta continuous on physics).
-      wheel_speeds: (B, 2) [right, left] (rad/s).
-      velocity: (B, 2) measured unicycle velocity [v, omega] of the chassis (m/s, rad/s).
-    """
-
-    t: float
-    pose: np.ndarray
-    wheel_speeds: np.ndarray
-    velocity: np.ndarray
-
-
-@dataclasses.dataclass
-class Dynamics:
-    """MuJoCo's equations of motion at the current state, for a batch of B robots (every robot's
-    linearizing torque layer reads these).
-
-    Attributes:
-      mass_matrix: (B, nv, nv) M(q).
-      bias: (B, nv) C = qfrc_bias - qfrc_passive (Coriolis, gravity, joint damping).
-      actuator_moment: (B, nv, 2) B(q), columns the robot's two motors in the order of u (the DDR's
-        [right_motor, left_motor], the car's rear [right, left], the disk's [roll_motor, turn_motor]).
-      G: (B, nv, 2) the no-slip embedding of u over all joints (the DDR's and disk's u = [v, omega],
-        the car's [v, phi']).
-      Gdot_u: (B, nv) (dG/dt) u along the motion.
-    """
-
-    mass_matrix: np.ndarray
-    bias: np.ndarray
-    actuator_moment: np.ndarray
-    G: np.ndarray
-    Gdot_u: np.ndarray

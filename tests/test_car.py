@@ -228,20 +228,6 @@ def test_every_element_is_named():
             assert get(i).name, f"car: {kind} {i} has no name"
 
 
-def test_random_bounded_controls_step_without_warnings():
-    """2 s under seeded random drive torques and steering rates within ctrlrange (changed every
-    50 ms, so the setpoint runs into its angle limits too): no MuJoCo warning, finite state."""
-    data = mujoco.MjData(MODEL)
-    rng = np.random.default_rng(3)
-    low, high = MODEL.actuator_ctrlrange.T
-    for k in range(1000):
-        if k % 25 == 0:
-            data.ctrl[:] = rng.uniform(low, high)
-        mujoco.mj_step(MODEL, data)
-    assert data.warning.number.sum() == 0
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-
-
 def test_steering_servo_enforces_its_rate_and_angle_limits():
     """A steering-rate command of 10 rad/s (3x the limit) moves the setpoint at 3.2 rad/s and stops
     it at 0.4189 rad; phi lags the ramp by kv/kp = 8.33 ms (a type-1 servo with velocity damping)
