@@ -3,7 +3,7 @@
 All of them take arrays with a leading batch dimension B; one simulation is B = 1.
 """
 
-from controllers.base import Planner, TorqueController
+from controllers.base import OpenLoopPlanner, Planner, TorqueController
 from controllers.flatness import DDRFlatness
 from controllers.joint_pid import JointRatePID
 from controllers.linearizing import FeedbackLinearizing, GtBLinearizing
@@ -18,7 +18,8 @@ from controllers.sliding import SlidingMode, SmoothSlidingMode
 from controllers.switching import SwitchingRegulator
 from controllers.timing import TimeScaled
 
-__all__ = ["Planner", "TorqueController", "DDRFlatness", "FeedbackLinearizing", "GtBLinearizing", "JointRatePID",
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController",
+           "DDRFlatness", "FeedbackLinearizing", "GtBLinearizing", "JointRatePID",
            "ChainedPlanner", "ChainInputs", "OpenLoopChained", "integrate_chain", "DynamicFeedbackLinearization",
            "FlatChain", "PointAheadTracker", "PolarRegulator", "Reference", "Circle", "FigureEight",
            "RestToRestLine", "make_reference", "ChainSinusoids", "SinusoidStage", "SinusoidSteering", "steer_chain",

@@ -6,7 +6,7 @@ import abc
 
 import numpy as np
 
-__all__ = ["Planner", "TorqueController", "check_pair"]
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_pair"]
 
 
 class Planner(abc.ABC):
@@ -54,6 +54,37 @@ class Planner(abc.ABC):
         """(N, 3) reference poses at times (N,) for tracking planners, else None."""
         del t
         return None
+
+
+class OpenLoopPlanner(Planner):
+    """A planner whose command is a trajectory in time alone (an open-loop gait), read at every
+    physics step instead of sampled and held once a period.
+
+    :meth:`reference_at` gives, at any time, the commanded inputs u_d and their rate u_d' and,
+    optionally, the reference configuration q_ref of the coordinates whose rates the inputs are
+    (the robot's ``input_coordinates``: the hopper's shape (psi, ell)). The physics plant hands
+    them to the torque layer every step (q_ref in :class:`nhsim.robots.RobotState`); the ideal
+    plant takes those coordinates from q_ref exactly and integrates only the others.
+    :meth:`command` is the same u_d, for the plants' samples.
+    """
+
+    @abc.abstractmethod
+    def reference_at(self, t: float) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """The plan at one time.
+
+        Args:
+          t: Time (s).
+
+        Returns:
+          (q_ref (r,) or None, u_d (m,), u_d' (m,)): the reference of the robot's r input
+          coordinates, the inputs and their time derivative, the same for every robot of a batch.
+        """
+
+    def command(self, t: float, pose: np.ndarray, internal: np.ndarray) -> np.ndarray:
+        """(B, m) u_d at time t, whatever the configuration."""
+        del internal
+        _, u, _ = self.reference_at(t)
+        return np.repeat(np.asarray(u, dtype=float)[None], np.shape(pose)[0], axis=0)
 
 
 class TorqueController(abc.ABC):

@@ -17,7 +17,7 @@ from controllers.base import Planner
 
 from nhsim.errors import SimulationError
 
-__all__ = ["DenseIntegrator", "BatchIntegrator", "closed_loop", "command_each"]
+__all__ = ["DenseIntegrator", "BatchIntegrator", "Prescribed", "closed_loop", "command_each"]
 
 
 class DenseIntegrator:
@@ -87,15 +87,41 @@ class BatchIntegrator:
         return np.array([robot(t) for robot in self.robots])
 
 
+class Prescribed:
+    """Coordinates of q that follow a reference in time instead of being integrated (an open-loop
+    planner's q_ref on the ideal plant).
+
+    Args:
+      n: Configuration dimension.
+      coordinates: The r indices of q taken from the reference.
+      reference: t -> (r,) their values at time t.
+    """
+
+    def __init__(self, *, n: int, coordinates: Sequence[int], reference: Callable[[float], np.ndarray]):
+        self.n, self.coordinates, self.reference = n, list(coordinates), reference
+        if len(set(self.coordinates)) != len(self.coordinates) or not all(0 <= i < n for i in self.coordinates):
+            raise ValueError(f"prescribed coordinates must be distinct indices of q in [0, {n}), got {coordinates!r}")
+        self.free = [i for i in range(n) if i not in self.coordinates]
+
+    def configuration(self, t: float, free: np.ndarray) -> np.ndarray:
+        """(B, n) q at time t from the (B, n - r) integrated coordinates."""
+        q = np.empty((len(free), self.n))
+        q[:, self.coordinates] = self.reference(t)
+        q[:, self.free] = free
+        return q
+
+
 def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.ndarray], *, q0: np.ndarray,
                 internal0: np.ndarray, extra: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-                extra0: np.ndarray | None = None, label: str, horizon: float = 2.0, rtol: float,
-                atol: float) -> BatchIntegrator:
+                extra0: np.ndarray | None = None, prescribed: Prescribed | None = None, label: str,
+                horizon: float = 2.0, rtol: float, atol: float) -> BatchIntegrator:
     """An ideal plant's batch in closed loop with the planner, each robot on its own integrator.
 
     One robot's state is y = [q (n), internal (k), e (m)], integrated as q' = rate(q, u),
     internal' = planner.internal_rate(t, q, internal) and e' = extra(q, u), with
-    u = planner.command(t, q, internal); the planner's breakpoints end the chunks.
+    u = planner.command(t, q, internal); the planner's breakpoints end the chunks. With
+    ``prescribed``, its coordinates of q come from its reference at each t and y holds only the
+    others (q's free coordinates, n - r).
 
     Args:
       planner: The planner.
@@ -104,23 +130,31 @@ def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.nd
       internal0: (B, k) the planner's internal states at t = 0.
       extra: Rates of further states carried along (wheel angles), ((1, n), (1, 2)) -> (1, m).
       extra0: (B, m) their values at t = 0 (with ``extra``).
+      prescribed: Coordinates of q that follow a reference instead of being integrated, or None.
       label, horizon, rtol, atol: As :class:`DenseIntegrator`.
 
     Returns:
-      The :class:`BatchIntegrator`; its (B, n + k + m) states split as above.
+      The :class:`BatchIntegrator`; its (B, n' + k + m) states split as above (n' = n, or the
+      number of free coordinates).
     """
     n, k = q0.shape[1], planner.internal_dim
+    free = None if prescribed is None else prescribed.free
+    nq = n if free is None else len(free)
 
     def rhs(t, y):
         y = y.reshape(1, -1)
-        q, internal = y[:, :n], y[:, n:n + k]
+        q, internal = y[:, :nq], y[:, nq:nq + k]
+        if free is not None:
+            q = prescribed.configuration(t, q)
         u = planner.command(t, q, internal)
-        parts = [rate(q, u), planner.internal_rate(t, q, internal)]
+        q_rate = rate(q, u)
+        parts = [q_rate if free is None else q_rate[:, free], planner.internal_rate(t, q, internal)]
         if extra is not None:
             parts.append(extra(q, u))
         return np.concatenate(parts, axis=1).ravel()
 
-    starts = np.concatenate([q0, internal0] + ([] if extra is None else [extra0]), axis=1)
+    starts = np.concatenate([q0 if free is None else q0[:, free], internal0] + ([] if extra is None else [extra0]),
+                            axis=1)
     return BatchIntegrator(rhs, starts=starts, breakpoints=planner.breakpoints, label=label, horizon=horizon,
                            rtol=rtol, atol=atol)
 

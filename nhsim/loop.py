@@ -28,8 +28,8 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
 
     Returns:
       Every array field of the samples stacked to (N, B, ...) (the arrays of a dict field, such as
-      :class:`nhsim.plants.Sample`'s ``extras``, under their own names), and "t" (N,),
-      N = duration/period + 1.
+      :class:`nhsim.plants.Sample`'s ``extras``, under their own names; a field that is None, such as
+      ``q_ref`` under a closed-loop planner, left out), and "t" (N,), N = duration/period + 1.
 
     Raises:
       SimulationError: the simulation diverged (time and reason in the message).
@@ -43,7 +43,7 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
     out = {}
     for field in dataclasses.fields(samples[0]):
         first = getattr(samples[0], field.name)
-        if field.name == "t":
+        if field.name == "t" or first is None:  # None: a field this run does not record
             continue
         if isinstance(first, dict):  # a robot's own arrays, recorded under their names
             out.update({key: np.stack([getattr(s, field.name)[key] for s in samples]) for key in first})

@@ -5,6 +5,10 @@ Both implement ``reset(start, planner) -> Sample`` and ``advance(planner, t1) ->
 advance the batch from its current time to ``t1`` with the planner in the loop, and report what a
 recorder keeps. The same planner object drives both; only the ideal plant takes u_d directly.
 What differs between robots comes from their :class:`nhsim.robots.Robot` description.
+
+An open-loop planner (:class:`controllers.base.OpenLoopPlanner`, the hopper's gait) is not sampled
+and held: the physics plant reads its reference (q_ref, u_d, u_d') at every physics step, and the
+ideal plant takes the coordinates q_ref gives from it exactly, integrating only the others.
 """
 
 from __future__ import annotations
@@ -16,10 +20,10 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from controllers.base import Planner, TorqueController
+from controllers.base import OpenLoopPlanner, Planner, TorqueController
 from nhsim.edits import ModelEdits
 from nhsim.errors import SimulationError, check_warnings, warning_counts
-from nhsim.integrate import closed_loop, command_each
+from nhsim.integrate import Prescribed, closed_loop, command_each
 from nhsim.robots.base import Robot, RobotState, Views
 
 __all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold"]
@@ -43,6 +47,8 @@ class Sample:
       qpos: (B, nq) full MuJoCo configuration (on the ideal plant, the ideal robot placed in the
         model's coordinates).
       extras: The robot's own arrays (B, ...) (joint angles, slips), by name.
+      q_ref: (B, r) an open-loop planner's reference configuration at t (of the robot's input
+        coordinates), or None (recorded only when given).
     """
 
     t: float
@@ -57,6 +63,39 @@ class Sample:
     internal: np.ndarray
     qpos: np.ndarray
     extras: dict[str, np.ndarray]
+    q_ref: np.ndarray | None = None
+
+
+def open_loop_reference(robot: Robot, planner: Planner, start: np.ndarray) -> tuple[int, ...] | None:
+    """The coordinates of q an open-loop planner's reference configuration gives (the robot's
+    ``input_coordinates``), or None for a planner without one; checks the start is on it.
+
+    Raises:
+      ValueError: the planner gives a q_ref but the robot's inputs are no coordinates' rates, its size
+        is not theirs, or a start is off the reference at t = 0.
+    """
+    if not isinstance(planner, OpenLoopPlanner):
+        return None
+    q_ref, _, _ = planner.reference_at(0.0)
+    if q_ref is None:
+        return None
+    coords = robot.input_coordinates
+    if coords is None:
+        raise ValueError(f"{type(planner).__name__} gives a reference configuration, but the {robot.name}'s inputs "
+                         f"are no coordinates' rates (Robot.input_coordinates is None)")
+    q_ref = np.asarray(q_ref, dtype=float)
+    if q_ref.shape != (len(coords),):
+        raise ValueError(f"{type(planner).__name__}'s q_ref has shape {q_ref.shape}, but the {robot.name} has "
+                         f"{len(coords)} input coordinates q[{', '.join(map(str, coords))}]")
+    if not np.allclose(start[:, list(coords)], q_ref, rtol=0, atol=1e-12):
+        raise ValueError(f"the {robot.name} must start on its planner's reference, q[{', '.join(map(str, coords))}] = "
+                         f"({', '.join(f'{v:g}' for v in q_ref)}) at t = 0")
+    return tuple(coords)
+
+
+def _rows(value: np.ndarray | None, batch: int) -> np.ndarray | None:
+    """A planner's (r,) value for every robot of a batch, (B, r); None stays None."""
+    return None if value is None else np.repeat(np.asarray(value, dtype=float)[None], batch, axis=0)
 
 
 class SampleAndHold:
@@ -84,35 +123,52 @@ class IdealPlant:
 
     The planner's continuous-time law is integrated together with q, the planner's internal states
     and the robot's joint angles, each robot on its own :class:`nhsim.integrate.DenseIntegrator`,
-    in dense chunks that stop at the planner's breakpoints.
+    in dense chunks that stop at the planner's breakpoints. Under an open-loop planner with a
+    reference configuration the coordinates it gives (the robot's ``input_coordinates``, whose rates
+    are u_d) are its q_ref(t) exactly, and only the others are integrated.
 
     Args:
       robot: The robot's description.
       rtol: Relative tolerance of the integrator.
       atol: Absolute tolerance of the integrator.
+      horizon: Longest stretch integrated in one chunk (s).
     """
 
     name = "ideal"
-    HORIZON = 2.0  # s, longest stretch integrated in one call
 
-    def __init__(self, robot: Robot, *, rtol: float = 1e-11, atol: float = 1e-12):
-        self.robot, self.rtol, self.atol = robot, rtol, atol
+    def __init__(self, robot: Robot, *, rtol: float = 1e-11, atol: float = 1e-12, horizon: float = 2.0):
+        if not (np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon must be a positive number of seconds, got {horizon!r}")
+        self.robot, self.rtol, self.atol, self.horizon = robot, rtol, atol, float(horizon)
 
     def reset(self, start: np.ndarray, planner: Planner) -> Sample:
-        start = self.robot.check_start(start)
-        self.t, self.q = 0.0, start.copy()
+        robot = self.robot
+        start = robot.check_start(start)
+        coords = open_loop_reference(robot, planner, start)
+        self.prescribed = None if coords is None else Prescribed(
+            n=robot.n, coordinates=coords, reference=lambda t: planner.reference_at(t)[0])
+        self.t, self.start = 0.0, start.copy()
+        self.q = start.copy()
+        if self.prescribed is not None:  # on the reference exactly (the start is within 1e-12 of it)
+            self.q = self.prescribed.configuration(0.0, start[:, self.prescribed.free])
         self.internal = planner.initial_internal(start)
-        rates = self.robot.joint_angle_rate(start, np.zeros((len(start), self.robot.m)))
+        rates = robot.joint_angle_rate(start, np.zeros((len(start), robot.m)))
         self.joint_angle = np.zeros_like(rates)
-        self._ode = closed_loop(planner, self.robot.rate, q0=self.q, internal0=self.internal,
-                                extra=self.robot.joint_angle_rate, extra0=self.joint_angle, label="ideal plant",
-                                horizon=self.HORIZON, rtol=self.rtol, atol=self.atol)
+        self._ode = closed_loop(planner, robot.rate, q0=self.q, internal0=self.internal,
+                                extra=robot.joint_angle_rate, extra0=self.joint_angle, prescribed=self.prescribed,
+                                label="ideal plant", horizon=self.horizon, rtol=self.rtol, atol=self.atol)
         return self._sample(planner)
 
     def advance(self, planner: Planner, t1: float) -> Sample:
-        n, k = self.robot.n, planner.internal_dim
+        k = planner.internal_dim
         y = self._ode(t1)
-        self.t, self.q, self.internal, self.joint_angle = t1, y[:, :n], y[:, n:n + k], y[:, n + k:]
+        if self.prescribed is None:
+            n = self.robot.n
+            self.q = y[:, :n]
+        else:
+            n = len(self.prescribed.free)
+            self.q = self.prescribed.configuration(t1, y[:, :n])
+        self.t, self.internal, self.joint_angle = t1, y[:, n:n + k], y[:, n + k:]
         return self._sample(planner)
 
     def _sample(self, planner: Planner) -> Sample:
@@ -120,19 +176,28 @@ class IdealPlant:
         u = command_each(planner, self.t, q, self.internal)
         rates = robot.joint_rate_cmd(u)
         batch, k = len(q), robot.channels
+        q_ref = None if self.prescribed is None else q[:, self.prescribed.coordinates]
         return Sample(t=self.t, q=q.copy(), u=u, u_cmd=u, joint_rate=rates, joint_rate_cmd=rates,
                       torque=np.full((batch, k), np.nan), torque_peak=np.full((batch, k), np.nan),
                       saturated=np.full(batch, np.nan), internal=self.internal.copy(),
-                      qpos=robot.qpos_of(q, self.joint_angle),
-                      extras=robot.ideal_extras(q, u, self.joint_angle.copy()))
+                      qpos=robot.qpos_of(q, self.joint_angle, start=self.start),
+                      extras=robot.ideal_extras(q, u, self.joint_angle.copy(), start=self.start), q_ref=q_ref)
 
 
 class _Single:
     """One robot in one ``MjData``: mj_step (or mj_step1, layer, mj_step2 when the layer reads the
-    dynamics, which mj_step1 computes at the current state)."""
+    dynamics, which mj_step1 computes at the current state).
+
+    mj_step2 integrates with Euler or the implicit integrators only (RK4 needs the whole step: under
+    RK4 it falls back to Euler). With RK4, a layer that reads the dynamics runs after mj_forward at
+    the current state, and mj_step integrates the step (recomputing the same stages first).
+    """
 
     def __init__(self, model: mujoco.MjModel, *, needs: bool):
         self.model, self.needs = model, needs
+        rk4 = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self.split = needs and not rk4        # mj_step1, layer, mj_step2
+        self.forward_first = needs and rk4    # mj_forward, layer, mj_step
         self.data = mujoco.MjData(model)
         self.views = Views(self.data, batch=False, model=model)
 
@@ -146,11 +211,13 @@ class _Single:
         return self.data.time
 
     def before_layer(self) -> None:
-        if self.needs:
+        if self.split:
             mujoco.mj_step1(self.model, self.data)
+        elif self.forward_first:
+            mujoco.mj_forward(self.model, self.data)
 
     def step(self) -> None:
-        (mujoco.mj_step2 if self.needs else mujoco.mj_step)(self.model, self.data)
+        (mujoco.mj_step2 if self.split else mujoco.mj_step)(self.model, self.data)
 
     def check(self, label: str) -> None:
         check_warnings([self.data], self.warnings, label=label)
@@ -163,7 +230,9 @@ class _Batch:
     stepped with ``stage=mjSTAGE_VEL`` ends each step with mj_step1's stages of the new state and
     continues the next step from them, so reading the state between two steps is reading it between
     mj_step1 and mj_step2, as :class:`_Single` does. A layer that reads only qpos and qvel runs
-    before a plain step.
+    before a plain step. Under RK4 the continued step is still a whole RK4 step (checked bit for bit
+    against mj_forward, layer, mj_step on one MjData, which :class:`_Single` then runs; mj_step2
+    would integrate with Euler): the same stepping serves every integrator.
     """
 
     def __init__(self, model: mujoco.MjModel, *, needs: bool, batch: int, nthread: int,
@@ -235,7 +304,10 @@ class MujocoPlant:
 
     Physics and the torque layer run every timestep; the planner is sampled once per call of
     :meth:`advance` (its period) at the state reached, through :class:`SampleAndHold`. A Sample at
-    time t reports the command held from t on, as the ideal plant's does.
+    time t reports the command held from t on, as the ideal plant's does. An open-loop planner
+    (:class:`controllers.base.OpenLoopPlanner`) is instead read at every physics step: the layer
+    gets its u_d and u_d' at the step's time, and its q_ref in the state; its samples still report
+    the command at t.
 
     Two backends with the same arithmetic, so a batch row equals a single run bit for bit (tested):
     one ``MjData`` (``batch=1``, the default; it raises :class:`SimulationError` when the simulation
@@ -298,7 +370,9 @@ class MujocoPlant:
         if len(start) != self.size:
             raise ValueError(f"{len(start)} start configurations for a batch of {self.size}")
         self.robot.check_physics_start(start)
+        open_loop_reference(self.robot, planner, start)
         self.backend.reset(lambda: self.access.place(start))
+        self.access.reset(start)
         self.t = 0.0
         self.theta = start[:, self.robot.heading].copy()
         self.torque_layer.reset(self.size)
@@ -313,13 +387,15 @@ class MujocoPlant:
     def _read(self) -> tuple[np.ndarray, np.ndarray]:
         return self.access.read(self.theta)
 
-    def _state(self, needs: bool) -> RobotState:
+    def _state(self, needs: bool, t: float, q_ref: np.ndarray | None) -> RobotState:
         access = self.access
         if needs:
             q, u = self._read()
-            return RobotState(t=self.t, q=q, u=u, joint_rate=access.joint_rate(), dynamics=access.dynamics(q, u))
+            return RobotState(t=t, q=q, u=u, joint_rate=access.joint_rate(), dynamics=access.dynamics(q, u),
+                              q_ref=q_ref)
         state = _LazyState.__new__(_LazyState)
-        state.t, state.joint_rate, state.dynamics, state._read = self.t, access.joint_rate(), None, self._read
+        state.t, state.joint_rate, state.dynamics, state._read = t, access.joint_rate(), None, self._read
+        state.q_ref = q_ref
         return state
 
     def advance(self, planner: Planner, t1: float) -> Sample:
@@ -327,29 +403,35 @@ class MujocoPlant:
         nsteps = max(1, int(round(period / self.dt)))
         layer = self.torque_layer
         kernel_io = getattr(self.access, "kernel_io", None)
+        open_loop = isinstance(planner, OpenLoopPlanner)
         if (isinstance(self.backend, _Single) and self.fast and hasattr(layer, "kernel") and not layer.needs_dynamics
-                and kernel_io is not None and self.robot.channels == 2):
+                and kernel_io is not None and self.robot.channels == 2 and not open_loop):
             peak, saturated = self._steps_kernel(nsteps, *kernel_io())
         else:
-            peak, saturated = self._steps(nsteps)
+            peak, saturated = self._steps(nsteps, planner if open_loop else None)
         self.backend.check("simulation")
         now = self.backend.now()
         self.t = float(t1) if math.isnan(now) else now
         return self._sample_planner(planner, period, peak, saturated / nsteps)
 
-    def _steps(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The reference loop: the layer's batched ``torque`` on the (B, ...) state, every step."""
+    def _steps(self, nsteps: int, open_loop: OpenLoopPlanner | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The reference loop: the layer's batched ``torque`` on the (B, ...) state, every step; the
+        command held over the period, or an open-loop planner's read at each step's time."""
         hold, backend, access, layer = self.hold, self.backend, self.access, self.torque_layer
-        u, u_rate = hold.u_cmd, hold.u_rate
+        u, u_rate, q_ref, t = hold.u_cmd, hold.u_rate, None, self.t
         peak, saturated = np.zeros((self.size, self.robot.channels)), np.zeros(self.size)
         limit = self.robot.torque_limit * (1 - 1e-9)
-        needs = layer.needs_dynamics
+        needs, size = layer.needs_dynamics, self.size
         with np.errstate(all="ignore"):  # a diverged row may hold non-finite values until checked
             for _ in range(nsteps):
+                if open_loop is not None:
+                    t = backend.now()
+                    q_ref, u, u_rate = (_rows(a, size) for a in open_loop.reference_at(t))
                 backend.before_layer()
-                tau = layer.torque(self._state(needs), u, u_rate, self.dt)
+                tau = layer.torque(self._state(needs, t, q_ref), u, u_rate, self.dt)
                 access.apply(tau)
                 backend.step()
+                access.after_step()
                 magnitude = np.abs(tau)
                 np.maximum(peak, magnitude, out=peak)
                 saturated += np.any(magnitude >= limit, axis=1)
@@ -391,7 +473,9 @@ class MujocoPlant:
         self.theta = q[:, self.robot.heading].copy()
         u_cmd = self.hold.sample(planner, self.t, q, period)
         self.access.command(u_cmd)
+        q_ref = _rows(planner.reference_at(self.t)[0], self.size) if isinstance(planner, OpenLoopPlanner) else None
         return Sample(t=self.t, q=q, u=u, u_cmd=u_cmd.copy(), joint_rate=self.access.joint_rate(),
                       joint_rate_cmd=self.robot.joint_rate_cmd(u_cmd), torque=self.tau.copy(), torque_peak=peak,
                       saturated=saturated, internal=self.hold.internal.copy(),
-                      qpos=self.backend.views.field("qpos").copy(), extras=self.access.sample(q, u, u_cmd))
+                      qpos=self.backend.views.field("qpos").copy(), extras=self.access.sample(q, u, u_cmd),
+                      q_ref=q_ref)

@@ -49,8 +49,9 @@ class Dynamics:
       bias: (B, nv) C = qfrc_bias - qfrc_passive (Coriolis, gravity, joint damping).
       actuator_moment: (B, nv, k) B(q) A: the moment arms of the robot's k torque channels (a channel
         that drives several actuators, as the car's rear drive, sums their columns).
-      G: (B, nv, m) the no-slip embedding of the robot's m inputs u over all joints.
-      Gdot_u: (B, nv) (dG/dt) u along the motion.
+      G: (B, nv, m) the embedding of the robot's m inputs u over all joints, q' = G u: the no-slip
+        one of a wheeled robot, the hopper's shape-space one [-M_uu^-1 M_us; I].
+      Gdot_u: (B, nv) (dG/dt) u along the motion (or any vector with the same G^T M Gdot u).
     """
 
     mass_matrix: np.ndarray
@@ -70,6 +71,8 @@ class RobotState:
       u: (B, m) measured reduced velocity (the DDR's [v, omega]).
       joint_rate: (B, k) the joint rates a rate loop tracks, one per torque channel (rad/s).
       dynamics: :class:`Dynamics`, filled only for a layer with ``needs_dynamics``.
+      q_ref: (B, r) an open-loop planner's reference of the robot's input coordinates
+        (``Robot.input_coordinates``, the hopper's shape) at t, or None.
     """
 
     t: float
@@ -77,6 +80,7 @@ class RobotState:
     u: np.ndarray
     joint_rate: np.ndarray
     dynamics: Dynamics | None = None
+    q_ref: np.ndarray | None = None
 
     # The DDR's names for the same fields.
     @property
@@ -177,6 +181,15 @@ class Accessor(abc.ABC):
         """Hands the planner's new command (B, m) to actuators that take it directly (a servo)."""
         del u_cmd
 
+    def reset(self, q: np.ndarray) -> None:
+        """Starts a run at the (B, n) configurations q, once the robots are placed and the model
+        forwarded (derived fields current): the accessor's own per-run state (origins, predictions)."""
+        del q
+
+    def after_step(self) -> None:
+        """Called after every physics step, the new state in qpos and qvel (derived fields are not
+        current): per-step bookkeeping such as a prediction integrated along the path taken."""
+
     @abc.abstractmethod
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
         """The robot's own recorded arrays at the end of a period (slips, joint angles), each (B, ...),
@@ -195,6 +208,10 @@ class Robot(abc.ABC):
       channels: Number of torque channels k (what a torque layer outputs).
       heading: Index of the heading angle in q (kept continuous on physics).
       roles: Element names by role, for model edits (:class:`nhsim.edits.ModelEdits`).
+      input_coordinates: For a robot whose inputs are rates of some of its coordinates
+        (q[:, input_coordinates]' = u, the hopper's shape), their m indices in q: an open-loop
+        planner's reference configuration q_ref gives them. None (the DDR's v is no coordinate's
+        rate): such a planner may then give no q_ref.
     """
 
     name: str
@@ -203,6 +220,7 @@ class Robot(abc.ABC):
     channels: int = 2
     heading: int = 2
     roles: "Roles"
+    input_coordinates: tuple[int, ...] | None = None
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
@@ -228,14 +246,21 @@ class Robot(abc.ABC):
         del q
         return self.joint_rate_cmd(u)
 
-    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
-        """The robot's own recorded arrays (B, ...) on the ideal plant (no slip), named as on physics."""
-        del q, u, joint_angle
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
+                     start: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The robot's own recorded arrays (B, ...) on the ideal plant (no slip), named as on physics.
+
+        ``start`` is the run's (B, n) start configurations, for arrays measured from the start (the
+        hopper's torso, placed about its fixed centre of mass).
+        """
+        del q, u, joint_angle, start
         return {}
 
     @abc.abstractmethod
-    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
-        """(B, nq) the model's configuration for (B, n) q and (B, j) joint angles (for rendering)."""
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
+        """(B, nq) the model's configuration for (B, n) q and (B, j) joint angles (for rendering);
+        ``start``, the run's (B, n) start configurations on the ideal plant, for a model placed
+        relative to the start (None: at the start)."""
 
     # -- physics ---------------------------------------------------------------------------------
 

@@ -55,7 +55,8 @@ class Car(Robot):
         rates, _ = kc.wheel_rates(q[:, 3], L=p.L, c=p.c, r=p.r)
         return rates * u[:, :1]
 
-    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
+                     start: np.ndarray | None = None) -> dict[str, np.ndarray]:
         p = self.params
         rates, _ = kc.wheel_rates(q[:, 3], L=p.L, c=p.c, r=p.r)
         batch = len(q)
@@ -66,7 +67,7 @@ class Car(Robot):
                 "rear_wheel_angle": joint_angle[:, :2].copy(), "steer_torque": nan, "lateral_slip": np.zeros(batch),
                 "front_lateral_slip": zeros, "wheel_slip": zeros.copy()}
 
-    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
         model, p = self.model, self.params
         out = np.zeros((len(q), model.nq))
         root = model.joint(ROOT).qposadr[0]

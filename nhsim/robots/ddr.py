@@ -135,11 +135,12 @@ class DifferentialDrive(Robot):
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
 
-    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
+                     start: np.ndarray | None = None) -> dict[str, np.ndarray]:
         del u
         return {"wheel_angle": joint_angle, "lateral_slip": np.zeros(len(q)), "wheel_slip": np.zeros((len(q), 2))}
 
-    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
         model = self.model
         out = np.zeros((len(q), model.nq))
         root = model.joint(ROOT).qposadr[0]

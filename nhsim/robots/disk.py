@@ -58,10 +58,11 @@ class Disk(Robot):
     def joint_angle_rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         return np.zeros((len(q), 0))  # s is in q already
 
-    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
+                     start: np.ndarray | None = None) -> dict[str, np.ndarray]:
         return {"centre_velocity": kd.disk_rate(q, u)[:, :2], "slip": np.zeros((len(q), 2))}
 
-    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
         """The centre at rest height, phi = s / r."""
         model = self.model
         out = np.zeros((len(q), model.nq))
