@@ -12,13 +12,14 @@ from controllers.dynamic_fl import DynamicFeedbackLinearization
 from controllers.flat_chain import FlatChain
 from controllers.io_lin import PointAheadTracker
 from controllers.polar import PolarRegulator
+from controllers.reference_pd import ReferencePD
 from controllers.references import Circle, FigureEight, Reference, RestToRestLine, make_reference
 from controllers.sinusoids import ChainSinusoids, SinusoidStage, SinusoidSteering, steer_chain
 from controllers.sliding import SlidingMode, SmoothSlidingMode
 from controllers.switching import SwitchingRegulator
 from controllers.timing import TimeScaled
 
-__all__ = ["Planner", "OpenLoopPlanner", "TorqueController",
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "ReferencePD",
            "DDRFlatness", "FeedbackLinearizing", "GtBLinearizing", "JointRatePID",
            "ChainedPlanner", "ChainInputs", "OpenLoopChained", "integrate_chain", "DynamicFeedbackLinearization",
            "FlatChain", "PointAheadTracker", "PolarRegulator", "Reference", "Circle", "FigureEight",

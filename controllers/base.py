@@ -6,7 +6,7 @@ import abc
 
 import numpy as np
 
-__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_pair"]
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_channels"]
 
 
 class Planner(abc.ABC):
@@ -116,17 +116,23 @@ class TorqueController(abc.ABC):
         """
 
 
-def check_pair(name: str, value, *, axes: str, positive: bool = False) -> np.ndarray:
-    """A per-actuator setting as a (2,) float array, or ValueError naming it and its ``axes``.
+_COUNTS = ("one", "two", "three", "four", "five", "six")
+
+
+def check_channels(name: str, value, *, size: int, axes: str, positive: bool = False) -> np.ndarray:
+    """A per-channel setting as a (size,) float array, or ValueError naming it and its ``axes``.
 
     Args:
       name: The argument's name, for the message.
-      value: Two numbers, one per actuator.
-      axes: The actuators in order, for the message, e.g. "[roll, turn]".
+      value: ``size`` numbers, one per channel.
+      size: Number of channels.
+      axes: The channels in order, for the message, e.g. "[hip, leg]".
       positive: Require > 0 (limits) instead of >= 0 (gains).
     """
     out = np.asarray(value, dtype=float)
-    if out.shape != (2,) or not np.all(np.isfinite(out)) or np.any(out <= 0 if positive else out < 0):
+    if out.shape != (size,) or not np.all(np.isfinite(out)) or np.any(out <= 0 if positive else out < 0):
         bound = "> 0" if positive else ">= 0"
-        raise ValueError(f"{name} must be two finite numbers {bound} for {axes}, got {value!r}")
+        count = _COUNTS[size - 1] if 1 <= size <= len(_COUNTS) else str(size)
+        raise ValueError(f"{name} must be {count} finite number{'s' if size != 1 else ''} {bound} for {axes}, "
+                         f"got {value!r}")
     return out

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from controllers.base import OpenLoopPlanner
 from controllers.timing import TIMINGS, time_scaling
 from nhsim.kinematics_hopper import HopperInertia, path_rotation
 
@@ -32,8 +33,11 @@ def _finite(name: str, value: float, *, positive: bool = False) -> float:
     return float(value)
 
 
-class ShapeLoop:
+class ShapeLoop(OpenLoopPlanner):
     """N traversals of an ellipse in the (psi, ell) plane, open loop in time.
+
+    An :class:`controllers.base.OpenLoopPlanner`: the reference configuration is the shape
+    (psi, ell), the inputs u_d the shape rates (psi', ell'), read at every physics step.
 
     Args:
       start: (psi0, ell0), the loop's base point and the shape at t = 0 (rad, m).
@@ -59,6 +63,7 @@ class ShapeLoop:
         self.cycles, self.timing = int(cycles), timing
         self.duration = self.cycles * self.period
         self.breakpoints = (self.duration,)
+        self._last = None  # (t, reference_at(t))
 
     @classmethod
     def for_rotation(cls, rotation: float, *, inertia: HopperInertia, start, a_ell: float, period: float,
@@ -92,7 +97,7 @@ class ShapeLoop:
         total = 2.0 * math.pi * self.cycles
         return total * s, total * ds, total * dds
 
-    def reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def trajectory(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shape, shape rate and shape acceleration at times (N,): three (N, 2) arrays.
 
         After the last loop the shape rests at the base point (psi0, ell0).
@@ -105,8 +110,21 @@ class ShapeLoop:
         accel = np.stack([self.a_psi * (c * ddp - s * dp**2), half * (s * ddp + c * dp**2)], -1)
         return shape, rate, accel
 
+    def reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(shape (2,), shape rate (2,), shape acceleration (2,)) at time t (s): q_ref, u_d, u_d'.
+
+        The last time's values are kept (read-only): a plant asks for the same t more than once.
+        """
+        last = self._last
+        if last is None or last[0] != t:
+            values = tuple(a[0] for a in self.trajectory(np.array([t])))
+            for a in values:
+                a.flags.writeable = False
+            self._last = last = (t, values)
+        return last[1]
+
     @property
     def peak_rates(self) -> tuple[float, float]:
         """Largest |psi'| (rad/s) and |ell'| (m/s) of the plan, sampled finely."""
-        _, rate, _ = self.reference(np.linspace(0.0, self.duration, 4001))
+        _, rate, _ = self.trajectory(np.linspace(0.0, self.duration, 4001))
         return float(np.abs(rate[:, 0]).max()), float(np.abs(rate[:, 1]).max())

@@ -1,12 +1,14 @@
-"""The hopper in flight end to end: accessors, the two plants, the runner, metrics and plot.
+"""The hopper in flight: parameters, the runner, metrics and plot.
 
-The ideal plant moves the shape (psi, ell) exactly along the gait and turns the body as the
-zero-momentum constraint dictates, theta' = -f(ell) psi' (:mod:`nhsim.kinematics_hopper`). The
-physics plant is ``models/hopper`` on MuJoCo (no gravity, no contact, RK4): a torque layer
-(:mod:`controllers.hopper_torque`) drives the hip and the leg every step, and the body turns
-only because momentum is conserved. Besides the ideal plant, each physics run carries the
-constraint's own prediction: the constraint integrated along the shape path the physics
-actually took (4th order per step), so the momentum bookkeeping is checked apart from the
+The hopper's description under the one stack is :class:`nhsim.robots.hopper.Hopper`; both plants
+are the one stack's (:mod:`nhsim.plants`). The gait (:class:`controllers.hopper_gait.ShapeLoop`)
+is an open-loop planner: the ideal plant puts the shape (psi, ell) exactly on it and turns the
+body as the zero-momentum constraint dictates, theta' = -f(ell) psi' (:mod:`nhsim.kinematics_hopper`);
+the physics plant is ``models/hopper`` on MuJoCo (no gravity, no contact, RK4), where a torque layer
+drives the hip and the leg every step on the gait read at that step, and the body turns only
+because momentum is conserved. Besides the ideal plant, each physics run carries the constraint's
+own prediction: the constraint integrated along the shape path the physics actually took (4th
+order per step, :func:`step_rotation`), so the momentum bookkeeping is checked apart from the
 tracking error.
 """
 
@@ -20,19 +22,16 @@ import numpy as np
 
 from controllers.base import TorqueController
 from controllers.hopper_gait import ShapeLoop
-from controllers.hopper_torque import HopperLinearizing, HopperPD
 from nhsim import kinematics as kin
 from nhsim import kinematics_hopper as kh
-from nhsim.errors import check_warnings, warning_counts
-from nhsim.integrate import DenseIntegrator
 from nhsim.loop import check_duration, planner_period, simulate_against_ideal
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model
 from nhsim.results import RunResult
 from nhsim.robot import body_inertia
 
-__all__ = ["HopperParams", "HopperState", "HopperDynamics", "HopperSample", "hopper_params", "HopperIdealPlant",
-           "HopperMujocoPlant", "make_hopper_layer", "run_hopper", "hopper_metrics", "plot_hopper"]
+__all__ = ["HopperParams", "hopper_params", "step_rotation", "leg_momentum", "row_dot", "make_hopper_layer",
+           "gait_from", "run_hopper", "hopper_metrics", "plot_hopper"]
 
 # Element names of models/hopper/hopper.xml.
 TORSO, LEG = "torso", "leg"
@@ -40,6 +39,7 @@ UNACTUATED = ("torso_x", "torso_z", "torso_pitch")
 SHAPE = ("hip", "leg_slide")  # psi, ell
 PITCH = "torso_pitch"          # theta
 MOTORS = ("hip_motor", "leg_actuator")
+MOMENTUM = "angular_momentum"  # subtreeangmom sensor of the torso's subtree: the whole robot
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,170 +104,21 @@ def hopper_params(model: mujoco.MjModel) -> HopperParams:
                         hip_range=tuple(float(v) for v in hip.range), leg_range=tuple(float(v) for v in slide.range))
 
 
-@dataclasses.dataclass
-class HopperDynamics:
-    """MuJoCo's M and bias for a batch of B hoppers, split by role (named joints, not indices).
-
-    u: the unactuated joints (torso_x, torso_z, torso_pitch); s: the shape joints (hip, leg_slide).
-
-    Attributes:
-      M_uu: (B, 3, 3).
-      M_us: (B, 3, 2).
-      M_ss: (B, 2, 2).
-      bias_u: (B, 3) C_u = (qfrc_bias - qfrc_passive)_u.
-      bias_s: (B, 2).
-      moment_u: (B, 3, 2) actuator moments on the unactuated joints (zero for this robot).
-      moment_s: (B, 2, 2) actuator moments on the shape joints, columns [hip_motor, leg_actuator].
-    """
-
-    M_uu: np.ndarray
-    M_us: np.ndarray
-    M_ss: np.ndarray
-    bias_u: np.ndarray
-    bias_s: np.ndarray
-    moment_u: np.ndarray
-    moment_s: np.ndarray
-
-
-@dataclasses.dataclass
-class HopperState:
-    """What a hopper torque layer may read.
-
-    Attributes:
-      t: Time (s).
-      q: (B, 3) (psi, ell, theta).
-      qdot: (B, 3) their rates.
-      shape_cmd: (B, 2) the gait's (psi, ell) now.
-      dynamics: :class:`HopperDynamics` for layers that need it, else None.
-    """
-
-    t: float
-    q: np.ndarray
-    qdot: np.ndarray
-    shape_cmd: np.ndarray
-    dynamics: Any = None
-
-
-@dataclasses.dataclass(frozen=True)
-class HopperSample:
-    """What a hopper plant reports at the end of one record period, for a batch of B hoppers.
-
-    Attributes:
-      t: Time (s).
-      q: (B, 3) (psi, ell, theta).
-      qdot: (B, 3) rates.
-      shape_cmd: (B, 2) the gait's shape.
-      rate_cmd: (B, 2) the gait's shape rate.
-      torso: (B, 2) torso (hip) position (x, z) relative to its start (m).
-      com: (B, 2) the system's centre of mass relative to its start (m).
-      momentum: (B,) angular momentum about the centre of mass along the pitch axis (kg m^2/s):
-        MuJoCo's subtree momentum on physics, the constraint's A(q) q' on the ideal plant.
-      constraint: (B,) A(q) q' from the measured rates (kg m^2/s).
-      leg_momentum: (B,) (m rho^2 + I_l)(theta' + psi'), the leg's share (kg m^2/s): the scale.
-      theta_predicted: (B,) theta from the constraint integrated along the shape path taken.
-      torque: (B, 2) last [hip N m, leg N]; NaN on the ideal plant.
-      torque_peak: (B, 2) largest |torque| in the period; NaN on the ideal plant.
-      saturated: (B,) fraction of physics steps in the period with an actuator at its limit.
-      qpos: (B, nq) full MuJoCo configuration.
-    """
-
-    t: float
-    q: np.ndarray
-    qdot: np.ndarray
-    shape_cmd: np.ndarray
-    rate_cmd: np.ndarray
-    torso: np.ndarray
-    com: np.ndarray
-    momentum: np.ndarray
-    constraint: np.ndarray
-    leg_momentum: np.ndarray
-    theta_predicted: np.ndarray
-    torque: np.ndarray
-    torque_peak: np.ndarray
-    saturated: np.ndarray
-    qpos: np.ndarray
-
-
-def _starts(start: np.ndarray, gait: ShapeLoop) -> np.ndarray:
-    start = np.atleast_2d(np.asarray(start, dtype=float))
-    if start.shape[1] != 3 or not np.all(np.isfinite(start)):
-        raise ValueError(f"hopper starts must be (B, 3) finite (psi, ell, theta), got shape {start.shape}")
-    if not np.allclose(start[:, :2], [gait.psi0, gait.ell0], rtol=0, atol=1e-12):
-        raise ValueError(f"the hopper must start on its gait's base shape (psi, ell) = ({gait.psi0}, {gait.ell0})")
-    return start
-
-
-class _Layout:
-    """Named addresses of the hopper's joints and motors."""
-
-    def __init__(self, model: mujoco.MjModel):
-        self.nq = model.nq
-        self.qpos = {n: int(model.joint(n).qposadr[0]) for n in (*UNACTUATED, *SHAPE)}
-        self.u = [int(model.joint(n).dofadr[0]) for n in UNACTUATED]
-        self.s = [int(model.joint(n).dofadr[0]) for n in SHAPE]
-        self.uu, self.us, self.ss = np.ix_(self.u, self.u), np.ix_(self.u, self.s), np.ix_(self.s, self.s)
-        self.motor = [int(model.actuator(n).id) for n in MOTORS]
-
-    def qpos_of(self, q: np.ndarray, torso: np.ndarray) -> np.ndarray:
-        out = np.zeros((len(q), self.nq))
-        a = self.qpos
-        out[:, a["hip"]], out[:, a["leg_slide"]], out[:, a["torso_pitch"]] = q[:, 0], q[:, 1], q[:, 2]
-        out[:, a["torso_x"]], out[:, a["torso_z"]] = torso[:, 0], torso[:, 1]
-        return out
-
-
-class HopperIdealPlant:
-    """The shape exactly on the gait, theta from the constraint (DOP853, tolerance 1e-13).
-
-    Args:
-      params: The hopper's parameters.
-      model: The compiled hopper, for ``qpos`` in its coordinates.
-    """
-
-    name = "ideal"
-
-    def __init__(self, params: HopperParams, *, model: mujoco.MjModel, rtol: float = 1e-12, atol: float = 1e-13):
-        self.params, self.rtol, self.atol = params, rtol, atol
-        self.layout = _Layout(model)
-
-    def reset(self, start: np.ndarray, gait: ShapeLoop) -> HopperSample:
-        start = _starts(start, gait)
-        inertia = self.params.inertia
-
-        def rhs(t, y):
-            shape, rate, _ = gait.reference(np.array([t]))
-            return kh.theta_rate(shape, rate, inertia)
-
-        # The body's turn, the same for every hopper of the batch: one chunk over the whole gait,
-        # held after it (the shape is at rest then).
-        self._turn = DenseIntegrator(rhs, start=np.zeros(1), label="ideal hopper", horizon=gait.duration,
-                                     rtol=self.rtol, atol=self.atol)
-        self._duration = gait.duration
-        self.theta0 = start[:, 2].copy()
-        self.com0 = self.params.leg_mass_fraction * kh.leg_offset(start, d=self.params.d)
-        return self._sample(gait, 0.0)
-
-    def advance(self, gait: ShapeLoop, t1: float) -> HopperSample:
-        return self._sample(gait, t1)
-
-    def _sample(self, gait: ShapeLoop, t: float) -> HopperSample:
-        batch, inertia = len(self.theta0), self.params.inertia
-        shape, rate, _ = (np.repeat(a, batch, axis=0) for a in gait.reference(np.array([t])))
-        turn = float(self._turn(min(t, self._duration))[0])
-        q = np.column_stack([shape, self.theta0 + turn])
-        qdot = np.column_stack([rate, kh.theta_rate(shape, rate, inertia)])
-        torso = kh.torso_from_com(self.com0, q, d=self.params.d, leg_mass_fraction=self.params.leg_mass_fraction)
-        L = kh.angular_momentum(q, qdot, inertia)
-        nan = np.full((batch, 2), np.nan)
-        return HopperSample(t=float(t), q=q, qdot=qdot, shape_cmd=shape, rate_cmd=rate, torso=torso,
-                            com=np.zeros((batch, 2)), momentum=L, constraint=L,
-                            leg_momentum=_leg_momentum(q, qdot, inertia), theta_predicted=q[:, 2].copy(),
-                            torque=nan, torque_peak=nan, saturated=np.full(batch, np.nan),
-                            qpos=self.layout.qpos_of(q, torso))
-
-
-def _leg_momentum(q: np.ndarray, qdot: np.ndarray, inertia: kh.HopperInertia) -> np.ndarray:
+def leg_momentum(q: np.ndarray, qdot: np.ndarray, inertia: kh.HopperInertia) -> np.ndarray:
+    """(B,) (m rho^2 + I_l)(theta' + psi'), the leg's share of the angular momentum (kg m^2/s), for
+    (B, 3) q and q'."""
     return kh.hopper_A(q, inertia)[:, 0] * (qdot[:, 2] + qdot[:, 0])
+
+
+def row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(B,) the dot product of each row of (B, k) a with (B, k) or (k,) b.
+
+    One (1, k) @ (k, 1) product per row: a row rounds as the dot product of one robot alone,
+    whatever the batch (a (k,) @ (k, B) product rounds differently once B > 1).
+    """
+    a = np.ascontiguousarray(a)[:, None, :]
+    b = np.ascontiguousarray(b)
+    return (a @ (b[:, :, None] if b.ndim == 2 else b[:, None]))[:, 0, 0]
 
 
 # Gauss-Legendre 3-point rule on [0, 1], and the cubic Hermite basis (values, derivatives) at its nodes.
@@ -281,135 +132,45 @@ _HERMITE_SLOPE = (6 * _S**2 - 6 * _S, 3 * _S**2 - 4 * _S + 1, -6 * _S**2 + 6 * _
 def step_rotation(shape0: np.ndarray, rate0: np.ndarray, shape1: np.ndarray, rate1: np.ndarray, h: float,
                   inertia: kh.HopperInertia) -> np.ndarray:
     """The constraint's body rotation over one step, -int f(ell) psi' dt, along the cubic Hermite
-    interpolant of the shape's end values and rates (4th-order accurate); arrays (B, 2), returns (B,)."""
+    interpolant of the shape's end values and rates (4th-order accurate); arrays (B, 2), returns (B,).
+    Each robot's rotation rounds as if it were alone (a batch row equals the single run)."""
     (h00, h10, h01, h11), (d00, d10, d01, d11) = _HERMITE, _HERMITE_SLOPE
     shape = h00 * shape0 + h10 * h * rate0 + h01 * shape1 + h11 * h * rate1
     rate = (d00 * shape0 + d10 * h * rate0 + d01 * shape1 + d11 * h * rate1) / h
     rates = kh.theta_rate(shape, rate, inertia)           # (3, B)
-    return h * (_GL_WEIGHTS @ rates)
+    return h * row_dot(rates.T, _GL_WEIGHTS)
 
 
-class HopperMujocoPlant:
-    """A batch of hoppers on MuJoCo (free flight), the torque layer every step on the gait.
+def make_hopper_layer(values: dict[str, Any], robot) -> TorqueController:
+    """The torque layer chosen by ``inner``, with the hopper's limits, on its shape (psi, ell):
 
-    The gait is an open-loop trajectory, read at every physics step (no sample and hold); the
-    layer's output is held over the step (RK4 integrates the whole step with it).
+    * "fl": :class:`controllers.linearizing.GtBLinearizing` on the shape-space embedding (the
+      collocated partial feedback linearization), nu = shape''_ref + kd (shape'_ref - shape')
+      + kp (shape_ref - shape), kp = wn^2, kd = 2 zeta wn;
+    * "pd": :class:`controllers.reference_pd.ReferencePD`, kp and kd per joint, no model.
 
     Args:
-      model: Compiled hopper scene (:func:`nhsim.load_model` ``("hopper")``).
-      torque_layer: :class:`controllers.hopper_torque.HopperLinearizing` or ``HopperPD``.
-      batch: Number of hoppers B.
+      values: The scenario's resolved parameters (inner, wn, zeta, kp_psi, kd_psi, kp_ell, kd_ell).
+      robot: The :class:`nhsim.robots.hopper.Hopper`.
+
+    Raises:
+      ValueError: wn or zeta not positive, or a negative PD gain.
     """
-
-    name = "mujoco"
-
-    def __init__(self, model: mujoco.MjModel, torque_layer: TorqueController, *, batch: int = 1):
-        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
-            raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
-        self.model, self.torque_layer = model, torque_layer
-        self.params = hopper_params(model)
-        self.layout = _Layout(model)
-        self.dt = float(model.opt.timestep)
-        self.datas = [mujoco.MjData(model) for _ in range(batch)]
-        self.limit = np.asarray(self.params.limit) * (1 - 1e-9)
-
-    def reset(self, start: np.ndarray, gait: ShapeLoop) -> HopperSample:
-        start = _starts(start, gait)
-        if len(start) != len(self.datas):
-            raise ValueError(f"{len(start)} start configurations for a batch of {len(self.datas)}")
-        qpos = self.layout.qpos_of(start, np.zeros((len(start), 2)))
-        for d, row in zip(self.datas, qpos):
-            mujoco.mj_resetData(self.model, d)
-            d.qpos[:] = row
-            mujoco.mj_forward(self.model, d)
-        self.t = 0.0
-        self.torque_layer.reset(len(start))
-        self.tau = np.zeros((len(start), 2))
-        self.warnings = warning_counts(self.datas)
-        self.theta_predicted = start[:, 2].copy()
-        self.com0 = np.array([d.body(TORSO).subtree_com[[0, 2]] for d in self.datas])
-        self.torso0 = np.array([d.body(TORSO).xpos[[0, 2]] for d in self.datas])
-        return self._sample(gait, np.zeros((len(start), 2)), np.zeros(len(start)))
-
-    def _read(self) -> tuple[np.ndarray, np.ndarray]:
-        """(B, 3) q = (psi, ell, theta) and (B, 3) q' through the named joints."""
-        q = np.array([[d.joint(n).qpos[0] for n in (*SHAPE, PITCH)] for d in self.datas])
-        qdot = np.array([[d.joint(n).qvel[0] for n in (*SHAPE, PITCH)] for d in self.datas])
-        return q, qdot
-
-    def _dynamics(self) -> HopperDynamics:
-        """Split M and bias by role; valid after mj_forward at the current state."""
-        m, nv = self.model, self.model.nv
-        u, s = self.layout.u, self.layout.s
-        blocks = {k: [] for k in ("M_uu", "M_us", "M_ss", "bias_u", "bias_s", "moment_u", "moment_s")}
-        M, dense = np.zeros((nv, nv)), np.zeros((m.nu, nv))
-        for d in self.datas:
-            mujoco.mj_fullM(m, d, M)
-            mujoco.mju_sparse2dense(dense, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
-            moment = dense[self.layout.motor].T  # (nv, 2)
-            bias = d.qfrc_bias - d.qfrc_passive
-            for key, value in (("M_uu", M[self.layout.uu]), ("M_us", M[self.layout.us]), ("M_ss", M[self.layout.ss]),
-                               ("bias_u", bias[u]), ("bias_s", bias[s]), ("moment_u", moment[u]),
-                               ("moment_s", moment[s])):
-                blocks[key].append(value.copy())
-        return HopperDynamics(**{k: np.array(v) for k, v in blocks.items()})
-
-    def advance(self, gait: ShapeLoop, t1: float) -> HopperSample:
-        period = t1 - self.t
-        nsteps = max(1, int(round(period / self.dt)))
-        model, (hip, leg) = self.model, self.layout.motor
-        needs, inertia = self.torque_layer.needs_dynamics, self.params.inertia
-        peak, saturated = np.zeros((len(self.datas), 2)), np.zeros(len(self.datas))
-        q, qdot = self._read()
-        for _ in range(nsteps):
-            if needs:
-                for d in self.datas:
-                    mujoco.mj_forward(model, d)
-            shape, rate, accel = gait.reference(np.array([self.t]))
-            state = HopperState(t=self.t, q=q, qdot=qdot, shape_cmd=np.repeat(shape, len(q), 0),
-                                dynamics=self._dynamics() if needs else None)
-            tau = self.torque_layer.torque(state, np.repeat(rate, len(q), 0), np.repeat(accel, len(q), 0), self.dt)
-            for d, (t_hip, t_leg) in zip(self.datas, tau):
-                d.ctrl[hip], d.ctrl[leg] = t_hip, t_leg
-                mujoco.mj_step(model, d)
-            q1, qdot1 = self._read()
-            self.theta_predicted = self.theta_predicted + step_rotation(q[:, :2], qdot[:, :2], q1[:, :2],
-                                                                        qdot1[:, :2], self.dt, inertia)
-            q, qdot = q1, qdot1
-            self.t = self.datas[0].time
-            magnitude = np.abs(tau)
-            peak = np.maximum(peak, magnitude)
-            saturated += np.any(magnitude >= self.limit, axis=1)
-        self.tau = tau
-        check_warnings(self.datas, self.warnings, label="hopper simulation")
-        return self._sample(gait, peak, saturated / nsteps)
-
-    def _sample(self, gait: ShapeLoop, peak: np.ndarray, saturated: np.ndarray) -> HopperSample:
-        momentum, com, torso = [], [], []
-        for d in self.datas:
-            mujoco.mj_forward(self.model, d)
-            mujoco.mj_subtreeVel(self.model, d)
-            momentum.append(float(d.body(TORSO).subtree_angmom @ d.joint(PITCH).xaxis))
-            com.append(d.body(TORSO).subtree_com[[0, 2]].copy())
-            torso.append(d.body(TORSO).xpos[[0, 2]].copy())
-        q, qdot = self._read()
-        shape, rate, _ = gait.reference(np.array([self.t]))
-        inertia = self.params.inertia
-        return HopperSample(t=self.t, q=q, qdot=qdot, shape_cmd=np.repeat(shape, len(q), 0),
-                            rate_cmd=np.repeat(rate, len(q), 0), torso=np.array(torso) - self.torso0,
-                            com=np.array(com) - self.com0, momentum=np.array(momentum),
-                            constraint=kh.angular_momentum(q, qdot, inertia),
-                            leg_momentum=_leg_momentum(q, qdot, inertia), theta_predicted=self.theta_predicted.copy(),
-                            torque=self.tau.copy(), torque_peak=peak, saturated=saturated,
-                            qpos=np.array([d.qpos.copy() for d in self.datas]))
-
-
-def make_hopper_layer(values: dict[str, Any], params: HopperParams) -> TorqueController:
-    """The torque layer chosen by ``inner`` ("fl" or "pd"), with the hopper's limits."""
+    coords = robot.input_coordinates
     if values["inner"] == "fl":
-        return HopperLinearizing(wn=values["wn"], zeta=values["zeta"], limit=params.limit)
-    return HopperPD(kp=(values["kp_psi"], values["kp_ell"]), kd=(values["kd_psi"], values["kd_ell"]),
-                    limit=params.limit)
+        from controllers.linearizing import GtBLinearizing
+
+        wn, zeta = values["wn"], values["zeta"]
+        if not (np.isfinite(wn) and wn > 0 and np.isfinite(zeta) and zeta > 0):
+            raise ValueError(f"the hopper's linearizing layer needs wn > 0 (rad/s) and zeta > 0, "
+                             f"got wn={wn}, zeta={zeta}")
+        kp, kd = float(wn) ** 2, 2.0 * float(zeta) * float(wn)
+        return GtBLinearizing(torque_limit=robot.torque_limit, gain=(kd, kd), inputs=robot.m, position_gain=(kp, kp),
+                              coordinates=coords)
+    from controllers.reference_pd import ReferencePD
+
+    return ReferencePD(kp=(values["kp_psi"], values["kp_ell"]), kd=(values["kd_psi"], values["kd_ell"]),
+                       torque_limit=robot.torque_limit, coordinates=coords, axes="[hip, leg]")
 
 
 # --- metrics ---------------------------------------------------------------------------------
@@ -492,12 +253,19 @@ def run_hopper(scenario, values: dict[str, Any], *, plant: str, friction: float 
                batch: int = 1) -> RunResult:
     """The runner of ``hopper-reorient`` (the Scenario ``runner`` hook of :func:`nhsim.run`).
 
+    The gait on ``plant`` and on the ideal plant (DOP853 at rtol 1e-12, atol 1e-13, one chunk over
+    the gait), measured one against the other at the record times.
+
     Raises:
       ValueError: a friction (the hopper has no floor), bad duration, or an infeasible gait.
       SimulationError: the simulation diverged.
     """
+    from nhsim.plants import IdealPlant, MujocoPlant
+    from nhsim.robots import describe
+
     model = load_model(scenario.robot, friction=friction)
-    params = hopper_params(model)
+    robot = describe("hopper", model)
+    params = robot.params
     gait = gait_from(values, params)
     if duration is None:
         duration = gait.duration + values["settle"]
@@ -506,8 +274,10 @@ def run_hopper(scenario, values: dict[str, Any], *, plant: str, friction: float 
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(np.asarray(values["start"], dtype=float), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: HopperMujocoPlant(model, make_hopper_layer(values, params), batch=batch),
-        HopperIdealPlant(params, model=model), gait, start=start, duration=duration, period=period)
+        plant, lambda: MujocoPlant(robot, make_hopper_layer(values, robot), batch=batch),
+        IdealPlant(robot, rtol=1e-12, atol=1e-13, horizon=gait.duration), gait, start=start, duration=duration,
+        period=period)
+    one, one_ideal = (_named(traj) for traj in (one, one_ideal))
     peak_rates = gait.peak_rates
     metrics = run_header(scenario, values, plant=plant, friction=None, t=one["t"], dt=dt, period=period)
     metrics.update({
@@ -528,6 +298,12 @@ def run_hopper(scenario, values: dict[str, Any], *, plant: str, friction: float 
         "qpos_ideal": one_ideal["qpos"],
     }
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=plot_hopper)
+
+
+def _named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A hopper run's arrays with the gait's names: shape_cmd the reference shape (q_ref), rate_cmd
+    its rate (the command u_cmd)."""
+    return {**traj, "shape_cmd": traj["q_ref"], "rate_cmd": traj["u_cmd"]}
 
 
 # --- result and plot -------------------------------------------------------------------------

@@ -9,15 +9,23 @@ import pytest
 
 import nhsim
 from controllers.hopper_gait import ShapeLoop
-from controllers.hopper_torque import HopperLinearizing, HopperPD
+from controllers.linearizing import GtBLinearizing
+from controllers.reference_pd import ReferencePD
 from nhsim import kinematics_hopper as kh
 from nhsim.cli import main
-from nhsim.hopper import HopperMujocoPlant, HopperState, hopper_params, step_rotation
+from nhsim.hopper import hopper_params, make_hopper_layer, step_rotation
+from nhsim.loop import simulate
+from nhsim.params import resolve
+from nhsim.plants import IdealPlant, MujocoPlant
+from nhsim.robots import RobotState, describe
+from nhsim.scenarios import get_scenario
 
 MODEL = nhsim.load_model("hopper")
+ROBOT = describe("hopper", MODEL)
 P = hopper_params(MODEL)
 INERTIA = P.inertia
 JOINTS = ("hip", "leg_slide", "torso_pitch")  # q = (psi, ell, theta)
+SCENARIO = get_scenario("hopper-reorient")
 
 
 def set_state(data, q, qdot, torso_velocity=(0.0, 0.0)):
@@ -30,6 +38,23 @@ def set_state(data, q, qdot, torso_velocity=(0.0, 0.0)):
 def angular_momentum(data):
     mujoco.mj_subtreeVel(MODEL, data)
     return float(data.body("torso").subtree_angmom @ data.joint("torso_pitch").xaxis)
+
+
+def values(**given):
+    return resolve(SCENARIO.all_params, given, scenario=SCENARIO.name)
+
+
+def linearizing_plant():
+    """A one-hopper MujocoPlant under the G^T B layer, and its MjData."""
+    plant = MujocoPlant(ROBOT, make_hopper_layer(values(), ROBOT))
+    return plant, plant.datas[0]
+
+
+def hopper_state(plant, q, qdot, q_ref):
+    """The RobotState the plant hands its layer at the MjData's (forwarded) state."""
+    q, qdot = np.array([q]), np.array([qdot])
+    return RobotState(t=0.0, q=q, u=qdot[:, :2], joint_rate=qdot[:, :2],
+                      dynamics=plant.access.dynamics(q, qdot[:, :2]), q_ref=np.array([q_ref]))
 
 
 # --- the model -------------------------------------------------------------------------------
@@ -72,20 +97,20 @@ def test_reduced_inertia_matches_the_documented_parameters():
     locked inertia of the two-body model, diag(I J / (I + J), mu) with J = mu rho^2 + I_l: the
     body turns back by f psi', and the centre of mass stays put. Exact to 1e-10."""
     rng = np.random.default_rng(6)
-    plant = HopperMujocoPlant(MODEL, HopperLinearizing(limit=P.limit))
-    data = plant.datas[0]
+    plant, data = linearizing_plant()
+    pitch = MODEL.joint("torso_pitch").dofadr[0]
     for _ in range(4):
-        set_state(data, [rng.uniform(-1.2, 1.2), rng.uniform(-0.05, 0.35), rng.uniform(-3, 3)], np.zeros(3))
-        dyn = plant._dynamics()
-        G = np.vstack([-np.linalg.solve(dyn.M_uu[0], dyn.M_us[0]), np.eye(2)])
-        M = np.block([[dyn.M_uu[0], dyn.M_us[0]], [dyn.M_us[0].T, dyn.M_ss[0]]])
+        q = [rng.uniform(-1.2, 1.2), rng.uniform(-0.05, 0.35), rng.uniform(-3, 3)]
+        set_state(data, q, np.zeros(3))
+        dyn = hopper_state(plant, q, np.zeros(3), q[:2]).dynamics
+        G, M = dyn.G[0], dyn.mass_matrix[0]  # the accessor's embedding over all five joints
         rho = data.joint("leg_slide").qpos[0] + 0.5
         J = (10 / 11) * rho**2 + 0.4 * 0.04**2
         I = 10.0 * 0.25 / 12
         np.testing.assert_allclose(G.T @ M @ G, np.diag([I * J / (I + J), 10 / 11]), rtol=1e-5, atol=1e-15)  # I rounded
         np.testing.assert_allclose(G.T @ M @ G, np.diag([P.I * J / (P.I + J), INERTIA.m]), rtol=1e-10, atol=1e-15)
         # ...and G's torso_pitch row is the constraint's theta' = -f(ell) psi'.
-        assert G[2, 0] == pytest.approx(-kh.leg_ratio(rho - 0.5, INERTIA), rel=1e-10) and abs(G[2, 1]) < 1e-12
+        assert G[pitch, 0] == pytest.approx(-kh.leg_ratio(rho - 0.5, INERTIA), rel=1e-10) and abs(G[pitch, 1]) < 1e-12
 
 
 def test_random_bounded_controls_conserve_momentum():
@@ -149,10 +174,10 @@ def test_gait_reference_is_consistent():
     """Rate and acceleration are the time derivatives of the shape (central differences, 1e-6)."""
     gait = ShapeLoop(start=(0.0, 0.05), a_psi=0.5, a_ell=0.2, period=1.5, cycles=2, timing="smooth")
     t, h = np.linspace(0.1, 2.9, 15), 1e-5
-    shape, rate, accel = gait.reference(t)
-    np.testing.assert_allclose((gait.reference(t + h)[0] - gait.reference(t - h)[0]) / (2 * h), rate, atol=1e-6)
-    np.testing.assert_allclose((gait.reference(t + h)[1] - gait.reference(t - h)[1]) / (2 * h), accel, atol=1e-5)
-    start, rest, _ = gait.reference(np.array([0.0, gait.duration + 1.0]))
+    shape, rate, accel = gait.trajectory(t)
+    np.testing.assert_allclose((gait.trajectory(t + h)[0] - gait.trajectory(t - h)[0]) / (2 * h), rate, atol=1e-6)
+    np.testing.assert_allclose((gait.trajectory(t + h)[1] - gait.trajectory(t - h)[1]) / (2 * h), accel, atol=1e-5)
+    start, rest, _ = gait.trajectory(np.array([0.0, gait.duration + 1.0]))
     np.testing.assert_allclose(start, [[0.0, 0.05], [0.0, 0.05]], atol=1e-15)
     np.testing.assert_allclose(rest, 0.0, atol=1e-15)
 
@@ -183,7 +208,7 @@ def test_step_rotation_is_fourth_order():
     errors = []
     for n in (50, 100):
         t = np.linspace(0.0, gait.duration, n + 1)
-        shape, rate, _ = gait.reference(t)
+        shape, rate, _ = gait.trajectory(t)
         total = sum(step_rotation(shape[k:k + 1], rate[k:k + 1], shape[k + 1:k + 2], rate[k + 1:k + 2],
                                   t[1] - t[0], INERTIA)[0] for k in range(n))
         errors.append(abs(total - exact))
@@ -196,15 +221,14 @@ def test_linearizing_layer_sets_the_shape_acceleration_exactly():
     """For a random state and a commanded nu, the layer's torque makes MuJoCo's shape accelerations
     equal nu (1e-9; the collocated partial feedback linearization is exact, not approximate)."""
     rng = np.random.default_rng(10)
-    plant = HopperMujocoPlant(MODEL, HopperLinearizing(limit=P.limit))
-    layer, data = plant.torque_layer, plant.datas[0]
+    plant, data = linearizing_plant()
+    layer = plant.torque_layer
     for _ in range(3):
         q, qdot = [rng.uniform(-1, 1), rng.uniform(0, 0.3), rng.uniform(-3, 3)], rng.normal(size=3)
         set_state(data, q, qdot, torso_velocity=rng.normal(size=2))
         nu = rng.normal(size=2)
-        # With shape_cmd = shape and u_cmd = shape rate, the outer loop is nu = u_cmd_rate.
-        state = HopperState(t=0.0, q=np.array([q]), qdot=np.array([qdot]), shape_cmd=np.array([q[:2]]),
-                            dynamics=plant._dynamics())
+        # With q_ref = shape and u_cmd = shape rate, the outer loop is nu = u_cmd_rate.
+        state = hopper_state(plant, q, qdot, q[:2])
         tau = layer.torque(state, np.array([qdot[:2]]), nu[None], MODEL.opt.timestep)[0]
         assert np.all(np.abs(tau) < P.limit)
         data.ctrl[:] = tau
@@ -213,13 +237,51 @@ def test_linearizing_layer_sets_the_shape_acceleration_exactly():
         np.testing.assert_allclose(qacc, nu, rtol=1e-9, atol=1e-9)
 
 
+def test_gtb_layer_on_the_shape_embedding_makes_the_shape_follow_nu():
+    """GtBLinearizing fed with the hopper's G = [-M_uu^-1 M_us; I] (Gdot u = 0) and a position gain:
+    MuJoCo's shape accelerations equal nu = u_d' + kd (u_d - shape') + kp (q_ref - shape) to 1e-9
+    (measured 4.4e-16), at random states off the reference, whatever the torso's drift; the same
+    layer without the position gain (or a state without q_ref) leaves the kp term out."""
+    rng = np.random.default_rng(11)
+    plant, data = linearizing_plant()
+    kp, kd = 20.0**2, 2.0 * 20.0
+    with_position = plant.torque_layer
+    velocity_only = GtBLinearizing(torque_limit=P.limit, gain=(kd, kd))
+    for _ in range(4):
+        q, qdot = [rng.uniform(-1, 1), rng.uniform(0, 0.3), rng.uniform(-3, 3)], 0.3 * rng.normal(size=3)
+        set_state(data, q, qdot, torso_velocity=rng.normal(size=2))
+        q_ref = np.array(q[:2]) + rng.uniform(-0.01, 0.01, size=2)
+        u_cmd, u_dot = qdot[:2] + 0.05 * rng.normal(size=2), 0.2 * rng.normal(size=2)
+        state = hopper_state(plant, q, qdot, q_ref)
+        for layer, nu in ((with_position, u_dot + kd * (u_cmd - qdot[:2]) + kp * (q_ref - q[:2])),
+                          (velocity_only, u_dot + kd * (u_cmd - qdot[:2]))):
+            tau = layer.torque(state, u_cmd[None], u_dot[None], MODEL.opt.timestep)[0]
+            assert np.all(np.abs(tau) < P.limit)
+            data.ctrl[:] = tau
+            mujoco.mj_forward(MODEL, data)
+            qacc = [data.joint(n).qacc[0] for n in ("hip", "leg_slide")]
+            np.testing.assert_allclose(qacc, nu, rtol=1e-9, atol=1e-9)
+    no_reference = RobotState(t=0.0, q=state.q, u=state.u, joint_rate=state.joint_rate, dynamics=state.dynamics)
+    np.testing.assert_array_equal(with_position.torque(no_reference, u_cmd[None], u_dot[None], 1e-3),
+                                  velocity_only.torque(no_reference, u_cmd[None], u_dot[None], 1e-3))
+
+
+def test_gtb_position_gain_is_validated():
+    with pytest.raises(ValueError, match="position_gain must be 2 positive"):
+        GtBLinearizing(torque_limit=P.limit, position_gain=(1.0, 0.0), coordinates=(0, 1))
+    with pytest.raises(ValueError, match="position_gain needs coordinates"):
+        GtBLinearizing(torque_limit=P.limit, position_gain=(1.0, 1.0))
+
+
 def test_pd_layer_saturates_and_validates():
-    state = HopperState(t=0.0, q=np.zeros((1, 3)), qdot=np.zeros((1, 3)), shape_cmd=np.array([[1.0, -1.0]]))
-    np.testing.assert_array_equal(HopperPD().torque(state, np.zeros((1, 2)), np.zeros((1, 2)), 1e-3), [[10.0, -60.0]])
+    state = RobotState(t=0.0, q=np.zeros((1, 3)), u=np.zeros((1, 2)), joint_rate=np.zeros((1, 2)),
+                       q_ref=np.array([[1.0, -1.0]]))
+    pd = make_hopper_layer(values(inner="pd"), ROBOT)
+    np.testing.assert_array_equal(pd.torque(state, np.zeros((1, 2)), np.zeros((1, 2)), 1e-3), [[10.0, -60.0]])
     with pytest.raises(ValueError, match="kp must be two finite numbers"):
-        HopperPD(kp=(1.0, -1.0))
+        ReferencePD(kp=(1.0, -1.0), kd=(1.0, 1.0), torque_limit=P.limit, coordinates=(0, 1), axes="[hip, leg]")
     with pytest.raises(ValueError, match="wn > 0"):
-        HopperLinearizing(wn=0.0)
+        make_hopper_layer({**values(), "wn": 0.0}, ROBOT)
 
 
 # --- hopper-reorient on physics --------------------------------------------------------------
@@ -269,3 +331,64 @@ def test_cli_runs_and_refuses_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-3] == "nhsim: error: the hopper has no floor contact: friction does not apply to it"
     assert "beyond the hip's range" in err[-2] and "leaves the leg's range" in err[-1]
+
+
+# --- the one stack: a batch row is the single run; the open-loop gait on both plants ---------
+
+SHORT = dict(cycles=1, T=0.5, rotation=0.1, settle=0.1)
+
+
+def short_gait():
+    from nhsim.hopper import gait_from
+
+    return gait_from(values(**SHORT), P)
+
+
+@pytest.mark.parametrize("inner", ["fl", "pd"])
+def test_a_batch_row_is_the_single_run_bit_for_bit(inner):
+    """Three hoppers at different body angles on one mujoco.batch (persistent, stepped to the
+    velocity stage, for the G^T B layer) equal three runs on one MjData each (mj_forward, layer,
+    mj_step under RK4) in every recorded array, theta_predicted included, to the last bit."""
+    gait = short_gait()
+    starts = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.7], [0.0, 0.0, -2.1]])
+    layer = lambda: make_hopper_layer(values(inner=inner, **SHORT), ROBOT)
+    batch = simulate(MujocoPlant(ROBOT, layer(), batch=3, nthread=2), gait, start=starts, duration=0.6, period=0.01)
+    for i, start in enumerate(starts):
+        single = simulate(MujocoPlant(ROBOT, layer()), gait, start=start[None], duration=0.6, period=0.01)
+        assert single.keys() == batch.keys() and "theta_predicted" in single and "q_ref" in single
+        for name, value in single.items():
+            np.testing.assert_array_equal(batch[name] if name == "t" else batch[name][:, i:i + 1], value,
+                                          err_msg=f"{inner} {name} row {i}")
+
+
+def test_a_batch_run_is_the_single_run_bit_for_bit():
+    """nhsim.run with batch=2 reports robot 0 exactly as the single run does (issue 12: theta_predicted
+    differed by one ulp, the batched matrix product of the quadrature rounding otherwise)."""
+    one = nhsim.run("hopper-reorient", **SHORT)
+    two = nhsim.run("hopper-reorient", batch=2, **SHORT)
+    assert one.trajectory.keys() == two.trajectory.keys()
+    for name, value in one.trajectory.items():
+        np.testing.assert_array_equal(two.trajectory[name], value, err_msg=name)
+    for key in set(one.metrics) - {"wall_time_s", "realtime_factor"}:
+        assert two.metrics[key] == one.metrics[key], key
+
+
+def test_ideal_plant_puts_the_shape_on_the_gait_exactly():
+    """On the ideal plant the gait's reference configuration is the shape itself, not integrated
+    from its rates, and the gait's q_ref and u_d are recorded; theta alone is integrated."""
+    gait = short_gait()
+    traj = simulate(IdealPlant(ROBOT, rtol=1e-12, atol=1e-13), gait, start=np.zeros((1, 3)), duration=0.6,
+                    period=0.01)
+    shape, rate, _ = gait.trajectory(traj["t"])
+    np.testing.assert_array_equal(traj["q"][:, 0, :2], shape)
+    np.testing.assert_array_equal(traj["q_ref"][:, 0], shape)
+    np.testing.assert_array_equal(traj["u_cmd"][:, 0], rate)
+    assert traj["internal"].shape == (len(traj["t"]), 1, 0)
+
+
+@pytest.mark.parametrize("plant", ["ideal", "mujoco"])
+def test_plants_refuse_a_start_off_the_gait(plant):
+    gait = short_gait()
+    make = IdealPlant(ROBOT) if plant == "ideal" else MujocoPlant(ROBOT, make_hopper_layer(values(), ROBOT))
+    with pytest.raises(ValueError, match=r"^the hopper must start on its planner's reference, q\[0, 1\] = \(0, 0\)"):
+        make.reset(np.array([[0.1, 0.0, 0.0]]), gait)

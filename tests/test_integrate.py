@@ -52,7 +52,7 @@ def _values(name: str) -> tuple:
     return spec, resolve(spec.all_params, {}, scenario=name)
 
 
-@pytest.mark.parametrize("robot", ["ddr", "car", "disk"])
+@pytest.mark.parametrize("robot", ["ddr", "car", "disk", "hopper"])
 def test_a_batch_row_is_the_single_run_bit_for_bit(robot):
     # Each robot has its own integrator, so its adaptive steps never depend on the others: row i of
     # a batch of three different starts equals the run of start i alone, exactly.
@@ -68,11 +68,16 @@ def test_a_batch_row_is_the_single_run_bit_for_bit(robot):
         values = {**values, "L": params.L}
         make = lambda: IdealPlant(describe("car", model))
         starts = np.array([[0.0, 0.0, 0.0, 0.0], [0.1, -0.2, 0.1, 0.05], [-0.3, 0.1, -0.2, -0.1]])
-    else:
+    elif robot == "disk":
         spec, values = _values("disk-polar")
         model = load_model("disk")
         make = lambda: IdealPlant(describe("disk", model))
         starts = np.array([[-0.5, 0.4, 0.2, 0.0], [0.7, -0.3, 1.5, 0.1], [0.1, 0.9, -0.8, -0.2]])
+    else:  # the gait fixes the start shape (psi, ell); the body angles differ
+        spec, values = _values("hopper-reorient")
+        model = load_model("hopper")
+        make = lambda: IdealPlant(describe("hopper", model), rtol=1e-12, atol=1e-13)
+        starts = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.2], [0.0, 0.0, -2.5]])
     planner = spec.planner(values)
     batch = simulate(make(), planner, start=starts, duration=3.0, period=0.05)
     for i, start in enumerate(starts):

@@ -72,4 +72,11 @@
     <motor name="hip_motor" joint="hip" gear="1" ctrllimited="true" ctrlrange="-10 10"/>
     <motor name="leg_actuator" joint="leg_slide" gear="1" ctrllimited="true" ctrlrange="-60 60"/>
   </actuator>
+
+  <!-- The angular momentum of the whole robot about its centre of mass (world frame), which the
+       plants record along the pitch axis: MuJoCo's mj_subtreeVel, computed with the velocity stage on
+       one MjData and on a mujoco.batch alike (a sensor only reads; the physics is unchanged). -->
+  <sensor>
+    <subtreeangmom name="angular_momentum" body="torso"/>
+  </sensor>
 </mujoco>

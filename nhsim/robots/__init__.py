@@ -15,7 +15,7 @@ __all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "ROB
 
 # Built-in robot name -> "module:class" of its description.
 ROBOT_CLASSES = {"ddr": "nhsim.robots.ddr:DifferentialDrive", "car": "nhsim.robots.car:Car",
-                 "disk": "nhsim.robots.disk:Disk"}
+                 "disk": "nhsim.robots.disk:Disk", "hopper": "nhsim.robots.hopper:Hopper"}
 
 
 def robot_class(name: str) -> type[Robot]:
