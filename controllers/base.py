@@ -6,7 +6,7 @@ import abc
 
 import numpy as np
 
-__all__ = ["Planner", "TorqueController", "check_pair"]
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_channels"]
 
 
 class Planner(abc.ABC):
@@ -56,6 +56,37 @@ class Planner(abc.ABC):
         return None
 
 
+class OpenLoopPlanner(Planner):
+    """A planner whose command is a trajectory in time alone (an open-loop gait), read at every
+    physics step instead of sampled and held once a period.
+
+    :meth:`reference_at` gives, at any time, the commanded inputs u_d and their rate u_d' and,
+    optionally, the reference configuration q_ref of the coordinates whose rates the inputs are
+    (the robot's ``input_coordinates``: the hopper's shape (psi, ell)). The physics plant hands
+    them to the torque layer every step (q_ref in :class:`nhsim.robots.RobotState`); the ideal
+    plant takes those coordinates from q_ref exactly and integrates only the others.
+    :meth:`command` is the same u_d, for the plants' samples.
+    """
+
+    @abc.abstractmethod
+    def reference_at(self, t: float) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """The plan at one time.
+
+        Args:
+          t: Time (s).
+
+        Returns:
+          (q_ref (r,) or None, u_d (m,), u_d' (m,)): the reference of the robot's r input
+          coordinates, the inputs and their time derivative, the same for every robot of a batch.
+        """
+
+    def command(self, t: float, pose: np.ndarray, internal: np.ndarray) -> np.ndarray:
+        """(B, m) u_d at time t, whatever the configuration."""
+        del internal
+        _, u, _ = self.reference_at(t)
+        return np.repeat(np.asarray(u, dtype=float)[None], np.shape(pose)[0], axis=0)
+
+
 class TorqueController(abc.ABC):
     """A torque layer: maps the measured state and the command u_d to wheel torques.
 
@@ -85,17 +116,23 @@ class TorqueController(abc.ABC):
         """
 
 
-def check_pair(name: str, value, *, axes: str, positive: bool = False) -> np.ndarray:
-    """A per-actuator setting as a (2,) float array, or ValueError naming it and its ``axes``.
+_COUNTS = ("one", "two", "three", "four", "five", "six")
+
+
+def check_channels(name: str, value, *, size: int, axes: str, positive: bool = False) -> np.ndarray:
+    """A per-channel setting as a (size,) float array, or ValueError naming it and its ``axes``.
 
     Args:
       name: The argument's name, for the message.
-      value: Two numbers, one per actuator.
-      axes: The actuators in order, for the message, e.g. "[roll, turn]".
+      value: ``size`` numbers, one per channel.
+      size: Number of channels.
+      axes: The channels in order, for the message, e.g. "[hip, leg]".
       positive: Require > 0 (limits) instead of >= 0 (gains).
     """
     out = np.asarray(value, dtype=float)
-    if out.shape != (2,) or not np.all(np.isfinite(out)) or np.any(out <= 0 if positive else out < 0):
+    if out.shape != (size,) or not np.all(np.isfinite(out)) or np.any(out <= 0 if positive else out < 0):
         bound = "> 0" if positive else ">= 0"
-        raise ValueError(f"{name} must be two finite numbers {bound} for {axes}, got {value!r}")
+        count = _COUNTS[size - 1] if 1 <= size <= len(_COUNTS) else str(size)
+        raise ValueError(f"{name} must be {count} finite number{'s' if size != 1 else ''} {bound} for {axes}, "
+                         f"got {value!r}")
     return out

@@ -296,11 +296,12 @@ class DifferentialDrive(Robot):
 
         return ddr_trajectory(run, ideal, reference=reference, chained=chained)
 
-    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray) -> dict[str, np.ndarray]:
+    def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
+                     start: np.ndarray | None = None) -> dict[str, np.ndarray]:
         del u
         return {"wheel_angle": joint_angle, "lateral_slip": np.zeros(len(q)), "wheel_slip": np.zeros((len(q), 2))}
 
-    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray) -> np.ndarray:
+    def qpos_of(self, q: np.ndarray, joint_angle: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
         """The model's configuration (the rest of qpos at qpos0) for planar poses and wheel angles
         (forward convention)."""
         model, lay = self.model, self.layout
