@@ -24,14 +24,11 @@ from controllers.base import TorqueController
 from controllers.hopper_gait import ShapeLoop
 from nhsim import kinematics as kin
 from nhsim import kinematics_hopper as kh
-from nhsim.loop import check_duration, planner_period, simulate_against_ideal
-from nhsim.metrics import run_header, run_timing
-from nhsim.models import load_model
 from nhsim.results import RunResult
 from nhsim.robot import body_inertia
 
 __all__ = ["HopperParams", "hopper_params", "step_rotation", "leg_momentum", "row_dot", "make_hopper_layer",
-           "gait_from", "run_hopper", "hopper_metrics", "plot_hopper"]
+           "gait_from", "hopper_metrics", "plot_hopper"]
 
 # Element names of models/hopper/hopper.xml.
 TORSO, LEG = "torso", "leg"
@@ -247,63 +244,6 @@ def gait_from(values: dict[str, Any], params: HopperParams) -> ShapeLoop:
     if ell0 < lo or ell0 + gait.a_ell > hi:
         raise ValueError(f"the leg stroke [{ell0:g}, {ell0 + gait.a_ell:g}] m leaves the leg's range [{lo:g}, {hi:g}] m")
     return gait
-
-
-def run_hopper(scenario, values: dict[str, Any], *, plant: str, friction: float | None, duration: float | None,
-               batch: int = 1) -> RunResult:
-    """The runner of ``hopper-reorient`` (the Scenario ``runner`` hook of :func:`nhsim.run`).
-
-    The gait on ``plant`` and on the ideal plant (DOP853 at rtol 1e-12, atol 1e-13, one chunk over
-    the gait), measured one against the other at the record times.
-
-    Raises:
-      ValueError: a friction (the hopper has no floor), bad duration, or an infeasible gait.
-      SimulationError: the simulation diverged.
-    """
-    from nhsim.plants import IdealPlant, MujocoPlant
-    from nhsim.robots import describe
-
-    model = load_model(scenario.robot, friction=friction)
-    robot = describe("hopper", model)
-    params = robot.params
-    gait = gait_from(values, params)
-    if duration is None:
-        duration = gait.duration + values["settle"]
-    check_duration(duration)
-    dt = float(model.opt.timestep)
-    period = planner_period(values["planner_rate"], dt)
-    start = np.tile(np.asarray(values["start"], dtype=float), (batch, 1))
-    one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot, make_hopper_layer(values, robot), batch=batch),
-        IdealPlant(robot, rtol=1e-12, atol=1e-13, horizon=gait.duration), gait, start=start, duration=duration,
-        period=period)
-    one, one_ideal = (_named(traj) for traj in (one, one_ideal))
-    peak_rates = gait.peak_rates
-    metrics = run_header(scenario, values, plant=plant, friction=None, t=one["t"], dt=dt, period=period)
-    metrics.update({
-        "hopper": dataclasses.asdict(params),
-        "reduced_mass_kg": params.inertia.m,
-        "gait": {"a_psi_rad": gait.a_psi, "a_ell_m": gait.a_ell, "period_s": gait.period, "cycles": gait.cycles,
-                 "timing": gait.timing, "duration_s": gait.duration, "peak_psi_rate_radps": peak_rates[0],
-                 "peak_ell_rate_mps": peak_rates[1]},
-    })
-    metrics.update(hopper_metrics(one, one_ideal, rotation_goal=values["rotation"],
-                                  loop_rotation=gait.rotation(params.inertia)))
-    metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
-    trajectory = {
-        "t": one["t"], "q": one["q"], "q_ideal": one_ideal["q"], "qdot": one["qdot"], "shape_cmd": one["shape_cmd"],
-        "rate_cmd": one["rate_cmd"], "torso": one["torso"], "torso_ideal": one_ideal["torso"], "com": one["com"],
-        "momentum": one["momentum"], "constraint": one["constraint"], "leg_momentum": one["leg_momentum"],
-        "theta_predicted": one["theta_predicted"], "torque": one["torque"], "qpos": one["qpos"],
-        "qpos_ideal": one_ideal["qpos"],
-    }
-    return RunResult(metrics=metrics, trajectory=trajectory, plotter=plot_hopper)
-
-
-def _named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """A hopper run's arrays with the gait's names: shape_cmd the reference shape (q_ref), rate_cmd
-    its rate (the command u_cmd)."""
-    return {**traj, "shape_cmd": traj["q_ref"], "rate_cmd": traj["u_cmd"]}
 
 
 # --- result and plot -------------------------------------------------------------------------

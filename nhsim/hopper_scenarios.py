@@ -3,7 +3,7 @@
 ``hopper-reorient`` runs N loops of an ellipse in the shape plane (psi, ell) (:class:`controllers.
 hopper_gait.ShapeLoop`), with the swing chosen so that the zero-momentum constraint turns the body
 by ``rotation``; it reports the net rotation on physics against the ideal plant, the loop integral
-and the constraint along the path taken, and the momentum residual (:func:`nhsim.hopper.run_hopper`).
+and the constraint along the path taken, and the momentum residual (:func:`nhsim.hopper.hopper_metrics`).
 The book gives no numbers for this example; the defaults are a 10 kg body with a 1 kg foot.
 """
 
@@ -17,14 +17,13 @@ from nhsim.scenario import Scenario
 __all__ = ["HOPPER_SCENARIOS"]
 
 
-def _run(scenario, values, **kwargs):
-    from nhsim.hopper import run_hopper
-
-    return run_hopper(scenario, values, **kwargs)
-
-
 def _gait(values):
+    """The gait, sized on the run's model (``values["hopper"]``, from the hopper's description), else
+    on the shipped one."""
     from nhsim.hopper import gait_from, hopper_params
+
+    if "hopper" in values:
+        return gait_from(values, values["hopper"])
     from nhsim.models import load_model
 
     return gait_from(values, hopper_params(load_model("hopper")))
@@ -60,7 +59,6 @@ def _reorient() -> Scenario:
         planner=_gait,
         duration=lambda v: v["cycles"] * v["T"] + v["settle"],
         goal=lambda v: None,
-        runner=_run,
     )
 
 

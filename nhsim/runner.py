@@ -17,7 +17,7 @@ from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant
 from nhsim.results import RunResult
 from nhsim.robots import Robot, describe, robot_class
-from nhsim.scenario import Scenario, make_torque_layer
+from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
 __all__ = ["run", "run_result", "PLANTS", "CORE_KEYS", "core_trajectory", "ddr_trajectory", "ddr_named"]
@@ -73,12 +73,6 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
     values = resolve(spec.all_params, params, scenario=spec.name)
-    if spec.runner is not None:
-        given = [name for name, value in (("mass", mass), ("damping", damping)) if value is not None]
-        if given:
-            raise ValueError(f"{spec.name} runs on robot {spec.robot!r}, whose runner sets no {' or '.join(given)}; "
-                             f"leave {' and '.join(given)} out")
-        return spec.runner(spec, values, plant=plant, friction=friction, duration=duration, batch=batch)
     robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping)
     model = robot_.model
     hooks = robot_.planner_values(values)
@@ -92,8 +86,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot_, make_torque_layer(values, robot_), batch=batch),
-        IdealPlant(robot_), planner, start=start, duration=duration, period=period)
+        plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch),
+        IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall)
 
@@ -135,8 +129,9 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     reference = planner.reference(one["t"])
     metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
                          period=period, model_values=robot.model_values())
-    metrics.update(robot.header())
-    metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference))
+    metrics.update(robot.header(values=hooks, planner=planner))
+    metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference, values=hooks,
+                                     planner=planner))
     if wall is not None:
         metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
     trajectory = {**core, **robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)}

@@ -55,8 +55,6 @@ class Scenario:
         z and z_ideal (N, 3).
       extra_metrics: Optional (values, trajectory, trajectory_ideal) -> dict of further
         metrics (e.g. zero dynamics), merged into metrics.json.
-      runner: Optional (scenario, values, plant=, friction=, duration=, batch=) -> RunResult that
-        replaces the DDR runner, for robots other than the DDR.
       stack: Parameters of the torque stack and loop appended after ``params`` (those not
         redefined there); the DDR's by default, () for a robot whose params list them all.
     """
@@ -71,7 +69,6 @@ class Scenario:
     goal: Callable[[dict[str, Any]], np.ndarray | None] = lambda values: None
     chained: bool = False
     extra_metrics: Callable[..., dict] | None = None
-    runner: Callable[..., Any] | None = None
     stack: tuple[Param, ...] = STACK_PARAMS
 
     @property

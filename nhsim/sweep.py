@@ -59,8 +59,8 @@ from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
 from nhsim.results import atomic_write, write_json
 from nhsim.robots import describe
-from nhsim.runner import run, run_result
-from nhsim.scenario import Scenario, make_torque_layer
+from nhsim.runner import run_result
+from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
 __all__ = ["Axis", "Grid", "SweepResult", "parse_axis", "sweep", "run_points", "EXECUTORS", "PLANTS"]
@@ -223,9 +223,6 @@ class Grid:
                                               math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration must be a positive number of seconds, got {self.duration!r}")
         model_axes = [a.name for a in self.axes if a.model]
-        if spec.runner is not None and set(model_axes) - {"friction"}:
-            raise ValueError(f"{self.scenario} runs on robot {spec.robot!r}: of the model parameters "
-                             f"only friction can be swept there")
         resolve(spec.all_params, dict(self.fixed), scenario=spec.name)
         if self.robot is not None:
             if spec.robot != "ddr":
@@ -291,9 +288,8 @@ def plan_batches(grid: Grid, points: Iterable[int], *, batch: int) -> list[tuple
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
     groups: dict[str, list[int]] = {}
-    spec = get_scenario(grid.scenario)
     for i in points:
-        groups.setdefault(_group_key(grid, i) if spec.runner is None else str(i), []).append(i)
+        groups.setdefault(_group_key(grid, i), []).append(i)
     return [tuple(g[k:k + batch]) for g in groups.values() for k in range(0, len(g), batch)]
 
 
@@ -310,10 +306,11 @@ class _Setup:
 def _setup(grid: Grid, index: int) -> _Setup:
     spec = get_scenario(grid.scenario)
     values, _ = grid.values(index)
-    duration = spec.duration(values) if grid.duration is None else float(grid.duration)
-    dt = float(base_robot(grid).model.opt.timestep)
+    robot = base_robot(grid)
+    duration = spec.duration(robot.planner_values(values)) if grid.duration is None else float(grid.duration)
+    dt = float(robot.model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    return _Setup(spec, values, duration, period, dt, base_robot(grid))
+    return _Setup(spec, values, duration, period, dt, robot)
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):
@@ -327,7 +324,8 @@ def ideal_reference(grid: Grid, index: int) -> dict[str, np.ndarray] | str:
     robot = s.robot
     start = robot.start_configuration(s.values)[None, :]
     try:
-        traj = simulate(IdealPlant(robot), s.spec.planner(robot.planner_values(s.values)), start=start,
+        planner = s.spec.planner(robot.planner_values(s.values))
+        traj = simulate(IdealPlant(robot, **robot.ideal_options(planner)), planner, start=start,
                         duration=s.duration, period=s.period)
     except SimulationError as e:
         return str(e)
@@ -408,8 +406,6 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     """
     points = list(points)
     s = _setup(grid, points[0])
-    if s.spec.runner is not None:
-        return _run_custom(grid, points, on_progress)
     timing = {"sim_steps": 0, "physics_s": 0.0, "ideal_s": 0.0}
     if ideal is None:
         wall = time.perf_counter()
@@ -430,7 +426,7 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
             model_i = model if edits == ModelEdits() else edits.apply_spec(roles, robot.source_spec()).compile()
             rows.append(_row(grid, i, metrics=_metrics(s, "ideal", ideal, ideal, model_i)))
         return rows, timing
-    layer = make_torque_layer(s.values, robot)
+    layer = robot.make_layer(s.values)
     plant = MujocoPlant(robot, layer, batch=len(points), backend="batch", edits=ModelEdits(**columns),
                         nthread=nthread)
     if columns["damping"] is not None and hasattr(layer, "damping"):
@@ -451,27 +447,6 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
             continue
         one = {name: (v if name == "t" else v[:, k]) for name, v in traj.items()}
         rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", one, ideal, plant.backend.sim.get_model(k))))
-    return rows, timing
-
-
-def _run_custom(grid: Grid, points: list[int], on_progress) -> tuple[list[dict], dict]:
-    """Scenarios with their own runner (robots other than the DDR): one ``nhsim.run`` a point."""
-    timing = {"sim_steps": 0, "physics_s": 0.0, "ideal_s": 0.0}
-    rows = []
-    for n, i in enumerate(points):
-        values, model_values = grid.values(i)
-        wall = time.perf_counter()
-        try:
-            result = run(grid.scenario, plant=grid.plant, friction=model_values.get("friction"),
-                         duration=grid.duration, **values)
-        except SimulationError as e:
-            rows.append(_row(grid, i, error=str(e)))
-        else:
-            rows.append(_row(grid, i, metrics=result.metrics))
-            timing["sim_steps"] += int(result.metrics.get("steps") or 0)
-        timing["physics_s"] += time.perf_counter() - wall
-        if on_progress is not None:
-            on_progress((n + 1) / len(points))
     return rows, timing
 
 
@@ -673,7 +648,7 @@ def _local(grid: Grid, batches: list[tuple[int, ...]], *, nthread: int, on_rows,
     done = 0
     for points in batches:
         key = _ideal_key(grid, points[0])
-        if key not in ideals and get_scenario(grid.scenario).runner is None:
+        if key not in ideals:
             wall = time.perf_counter()
             ideals[key] = ideal_reference(grid, points[0])
             timing["ideal_s"] += time.perf_counter() - wall
@@ -720,13 +695,12 @@ def _ray(grid: Grid, batches: list[tuple[int, ...]], *, nthread: int, on_rows, p
     cpus = max(1, nthread or 1)
     ideal_task = ray.remote(num_cpus=1)(ideal_reference)
     batch_task = ray.remote(num_cpus=cpus)(run_points)
-    custom = get_scenario(grid.scenario).runner is not None
     ideals, pending = {}, {}
     for points in batches:
         key = _ideal_key(grid, points[0])
-        if not custom and key not in ideals:
+        if key not in ideals:
             ideals[key] = ideal_task.remote(grid, points[0])
-        ref = batch_task.remote(grid, points, nthread=cpus, ideal=None if custom else ideals[key])
+        ref = batch_task.remote(grid, points, nthread=cpus, ideal=ideals[key])
         pending[ref] = len(points)
     done = 0
     while pending:

@@ -327,8 +327,22 @@ class Robot(abc.ABC):
                 "chassis_mass_kg": float(chassis.mass[0]),
                 "wheel_damping_nms": float(np.ravel(model.joint(roles.wheel_joints[0]).damping)[0])}
 
-    def header(self) -> dict[str, Any]:
+    def header(self, *, values: dict[str, Any], planner: Any) -> dict[str, Any]:
         """The robot's own entries of metrics.json, after the common head (its parameters)."""
+        del values, planner
+        return {}
+
+    def make_layer(self, values: dict[str, Any]) -> Any:
+        """The torque layer a scenario's ``inner`` names, with this robot's limits and the scenario's
+        gains (by default the one rate loop or the one G^T B law)."""
+        from nhsim.scenario import make_torque_layer
+
+        return make_torque_layer(values, self)
+
+    def ideal_options(self, planner: Any) -> dict[str, Any]:
+        """Keyword arguments of :class:`nhsim.plants.IdealPlant` for this robot under ``planner``
+        (tolerances, the longest stretch integrated at once)."""
+        del planner
         return {}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -337,7 +351,7 @@ class Robot(abc.ABC):
 
     @abc.abstractmethod
     def run_metrics(self, run: dict[str, np.ndarray], ideal: dict[str, np.ndarray], *, goal: np.ndarray | None,
-                    reference: np.ndarray | None) -> dict[str, Any]:
+                    reference: np.ndarray | None, values: dict[str, Any], planner: Any) -> dict[str, Any]:
         """The drift metrics of one run (robot 0's arrays (N, ...), under :meth:`named`) against the ideal."""
 
     @abc.abstractmethod

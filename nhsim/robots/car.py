@@ -52,7 +52,7 @@ class Car(Robot):
         x, y, th = values["start"]
         return np.array([x, y, th, values.get("phi0", 0.0)], dtype=float)
 
-    def header(self) -> dict[str, Any]:
+    def header(self, *, values=None, planner=None) -> dict[str, Any]:
         p = self.params
         return {"car": {"L_m": p.L, "track_m": 2 * p.c, "r_m": p.r, "m_kg": p.m, "steer_limit_rad": p.steer_limit,
                         "steer_rate_limit_radps": p.steer_rate_limit, "torque_limit_nm": p.torque_limit}}
@@ -62,7 +62,7 @@ class Car(Robot):
 
         return car_named(traj)
 
-    def run_metrics(self, run, ideal, *, goal, reference):
+    def run_metrics(self, run, ideal, *, goal, reference, values=None, planner=None):
         from nhsim.car import car_metrics
 
         return car_metrics(run, ideal, self.params, goal=goal, reference=reference)

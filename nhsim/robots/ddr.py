@@ -278,7 +278,7 @@ class DifferentialDrive(Robot):
             return ddr_model_values(self.model)
         return super().model_values()
 
-    def header(self) -> dict:
+    def header(self, *, values=None, planner=None) -> dict:
         return {} if self.description is None else {"robot_model": self.description.as_dict()}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -286,7 +286,7 @@ class DifferentialDrive(Robot):
 
         return ddr_named(traj)
 
-    def run_metrics(self, run, ideal, *, goal, reference):
+    def run_metrics(self, run, ideal, *, goal, reference, values=None, planner=None):
         from nhsim.metrics import drift_metrics
 
         return drift_metrics(run, ideal, self.params, goal=goal, reference=reference)

@@ -56,13 +56,13 @@ class Disk(Robot):
         """(x, y, theta, s) from the ``start`` pose and the ``phi0`` wheel angle."""
         return np.array([*values["start"], self.params.r * values["phi0"]], dtype=float)
 
-    def header(self) -> dict[str, Any]:
+    def header(self, *, values=None, planner=None) -> dict[str, Any]:
         return {"disk": dataclasses.asdict(self.params)}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {("velocity" if k == "u" else k): v for k, v in traj.items()}
 
-    def run_metrics(self, run, ideal, *, goal, reference):
+    def run_metrics(self, run, ideal, *, goal, reference, values=None, planner=None):
         from nhsim.disk import disk_metrics
 
         return disk_metrics(run, ideal, self.params, goal=goal)

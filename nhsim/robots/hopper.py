@@ -15,6 +15,9 @@ is the collocated partial feedback linearization shape'' = nu.
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 import mujoco
 import numpy as np
 
@@ -101,13 +104,53 @@ class Hopper(Robot):
             out[:, model.joint(name).qposadr[0]] = torso[:, k]
         return out
 
-    # A hopper run's metrics and trajectory need its gait (the rotation asked, the loop's integral):
-    # nhsim.hopper.run_hopper, its scenario's runner, builds them.
-    def run_metrics(self, run, ideal, *, goal, reference):
-        raise NotImplementedError("hopper runs are measured by nhsim.hopper.run_hopper, which knows the gait")
+    # -- a run --------------------------------------------------------------------------------
+
+    @property
+    def plotter(self):
+        from nhsim.hopper import plot_hopper
+
+        return plot_hopper
+
+    def planner_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The gait is sized on this model's inertia: the hooks read its parameters as ``values["hopper"]``."""
+        return {**values, "hopper": self.params}
+
+    def make_layer(self, values: dict[str, Any]):
+        from nhsim.hopper import make_hopper_layer
+
+        return make_hopper_layer(values, self)
+
+    def ideal_options(self, planner) -> dict[str, Any]:
+        # DOP853 at 1e-12 / 1e-13 in one chunk over the whole gait (the body's turn is the quantity).
+        return {"rtol": 1e-12, "atol": 1e-13, "horizon": planner.duration}
+
+    def model_values(self) -> dict[str, float]:
+        return {}  # no wheels: mass and damping edits do not apply
+
+    def header(self, *, values, planner) -> dict[str, Any]:
+        p = self.params
+        peak = planner.peak_rates
+        return {"hopper": dataclasses.asdict(p), "reduced_mass_kg": p.inertia.m,
+                "gait": {"a_psi_rad": planner.a_psi, "a_ell_m": planner.a_ell, "period_s": planner.period,
+                         "cycles": planner.cycles, "timing": planner.timing, "duration_s": planner.duration,
+                         "peak_psi_rate_radps": peak[0], "peak_ell_rate_mps": peak[1]}}
+
+    def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The gait's names: shape_cmd the reference shape (q_ref), rate_cmd its rate (u_cmd)."""
+        return {**traj, "shape_cmd": traj["q_ref"], "rate_cmd": traj["u_cmd"]}
+
+    def run_metrics(self, run, ideal, *, goal, reference, values, planner):
+        from nhsim.hopper import hopper_metrics
+
+        return hopper_metrics(run, ideal, rotation_goal=values["rotation"], loop_rotation=planner.rotation(self.inertia))
 
     def trajectory(self, run, ideal, *, reference, chained):
-        raise NotImplementedError("hopper trajectories are built by nhsim.hopper.run_hopper, which knows the gait")
+        keys = ("qdot", "shape_cmd", "rate_cmd", "torso", "com", "momentum", "constraint", "leg_momentum",
+                "theta_predicted")
+        return {"t": run["t"], "q": run["q"], "q_ideal": ideal["q"], **{k: run[k] for k in keys[:3]},
+                "torso": run["torso"], "torso_ideal": ideal["torso"], **{k: run[k] for k in keys[4:]},
+                "torque": run["torque"], "qpos": run["qpos"], "qpos_ideal": ideal["qpos"]}
 
     def attach(self, views: Views) -> "_HopperAccessor":
         return _HopperAccessor(self, views)
