@@ -43,7 +43,6 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -57,6 +56,7 @@ from nhsim.metrics import drift_metrics, run_header
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, SimulationError
+from nhsim.progress import Bar
 from nhsim.results import atomic_write, write_json
 from nhsim.robot import ddr_params
 from nhsim.runner import ddr_trajectory, run
@@ -586,7 +586,7 @@ class _Folder:
 
 
 class Progress:
-    """A one-line progress bar on a terminal: points done, rate, time left.
+    """The sweep's progress bar (:class:`nhsim.progress.Bar`): points done, rate, time left.
 
     Args:
       total: Points to run in this invocation.
@@ -595,31 +595,14 @@ class Progress:
     """
 
     def __init__(self, total: int, *, stream=None, enabled: bool | None = None, label: str = "sweep"):
-        self.total, self.stream, self.label = total, stream or sys.stderr, label
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.start, self.done, self.last = time.perf_counter(), 0.0, 0.0
+        self.bar = Bar(total, desc=label, unit="points", enabled=enabled, stream=stream)
 
-    def update(self, done: float, *, force: bool = False) -> None:
-        self.done = done
-        now = time.perf_counter()
-        if not self.enabled or (not force and now - self.last < 0.1):
-            return
-        self.last = now
-        elapsed = now - self.start
-        rate = done / elapsed if elapsed > 0 else 0.0
-        left = (self.total - done) / rate if rate > 0 else math.nan
-        width = 24
-        fill = int(round(width * done / self.total)) if self.total else width
-        eta = "--:--" if math.isnan(left) else f"{int(left) // 60}:{int(left) % 60:02d}"
-        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {int(done)}/{self.total} points"
-                          f"  {rate:.2f} points/s  {eta} left ")
-        self.stream.flush()
+    def update(self, done: float) -> None:
+        """Sets the points done (fractions while a batch runs)."""
+        self.bar.set(done)
 
     def close(self) -> None:
-        if self.enabled:
-            self.update(self.done, force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+        self.bar.close()
 
 
 # -- executors ---------------------------------------------------------------------------------

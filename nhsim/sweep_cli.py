@@ -22,6 +22,8 @@ example:
 def add_parser(subparsers) -> None:
     import argparse
 
+    from nhsim.progress import add_progress_flags
+
     p = subparsers.add_parser(
         "sweep", help="a scenario over a parameter grid: results.csv, sweep.json, drift_vs_friction.png",
         description="Runs a scenario at every point of a parameter grid (the product of the --param "
@@ -39,10 +41,7 @@ def add_parser(subparsers) -> None:
                    help="physics threads per batch, 0 for one per CPU (Ray: CPUs per task; default 0)")
     p.add_argument("--executor", default="local", choices=("local", "ray"))
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
-    bar = p.add_mutually_exclusive_group()
-    bar.add_argument("--progress", dest="progress", action="store_true", default=None,
-                     help="draw the progress bar even when stderr is not a terminal")
-    bar.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    add_progress_flags(p)
     p.set_defaults(func=_cmd_sweep)
 
 

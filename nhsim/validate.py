@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -201,22 +202,37 @@ def _dynamic_fl(plant: str) -> list[Check]:
     return out
 
 
-def run_checks(*, plant: str = "ideal") -> list[Check]:
-    """Runs every check on the plant ("ideal" or "mujoco") and returns the rows."""
+def _flatness(plant: str) -> list[Check]:
+    return [_goal_check("Ex. 14.17", "ddr-flatness", plant, "(10, 10, 0)", 0.03,
+                        "3 cm: PID lag on a 17 m open-loop path")]
+
+
+def _flat_chain(plant: str) -> list[Check]:
+    return [_goal_check("Ex. 14.18", "ddr-flat-chain", plant, "(10, 10, pi/2)", 0.02, "2 cm: open loop over 30 s")]
+
+
+# The groups of checks in table order: each runs its scenarios on the plant and returns its rows.
+GROUPS: tuple[Callable[[str], list[Check]], ...] = (
+    _sinusoid, lambda plant: _chain(), _flatness, _flat_chain, _switching, _sliding, _polar, _io_lin, _dynamic_fl)
+
+
+def run_checks(*, plant: str = "ideal", progress: bool | None = False) -> list[Check]:
+    """Runs every check on the plant ("ideal" or "mujoco") and returns the rows.
+
+    Args:
+      plant: "ideal" or "mujoco".
+      progress: Draw a progress bar on stderr (groups of checks done, rate, time left); None:
+        only when stderr is a terminal.
+    """
+    from nhsim.progress import Bar
+
     if plant not in ("ideal", "mujoco"):
         raise ValueError(f"unknown plant {plant!r}; choose one of: ideal, mujoco")
     rows: list[Check] = []
-    rows += _sinusoid(plant)
-    rows += _chain()
-    rows.append(_goal_check("Ex. 14.17", "ddr-flatness", plant, "(10, 10, 0)", 0.03,
-                            "3 cm: PID lag on a 17 m open-loop path"))
-    rows.append(_goal_check("Ex. 14.18", "ddr-flat-chain", plant, "(10, 10, pi/2)", 0.02,
-                            "2 cm: open loop over 30 s"))
-    rows += _switching(plant)
-    rows += _sliding(plant)
-    rows += _polar(plant)
-    rows += _io_lin(plant)
-    rows += _dynamic_fl(plant)
+    with Bar(len(GROUPS), desc=f"validate ({plant})", unit="groups", enabled=progress) as bar:
+        for group in GROUPS:
+            rows += group(plant)
+            bar.update()
     return rows
 
 
@@ -232,7 +248,7 @@ def format_table(rows: list[Check]) -> str:
 
 
 def _handler(args) -> int:
-    rows = run_checks(plant=args.plant)
+    rows = run_checks(plant=args.plant, progress=args.progress)
     print(format_table(rows))
     failed = [r for r in rows if not r.passed]
     print(f"{len(rows) - len(failed)} of {len(rows)} checks pass on the {args.plant} plant"
@@ -241,8 +257,11 @@ def _handler(args) -> int:
 
 
 def add_parser(subparsers) -> None:
-    """Adds ``nhsim validate [--plant ideal|mujoco]``."""
+    """Adds ``nhsim validate [--plant ideal|mujoco] [--progress|--no-progress]``."""
+    from nhsim.progress import add_progress_flags
+
     p = subparsers.add_parser("validate", help="run the chapter's worked examples and check them against the book")
     p.add_argument("--plant", default="ideal", choices=("ideal", "mujoco"),
                    help="ideal: the book's timing, integrator tolerances; mujoco: physics, time-scaled")
+    add_progress_flags(p)
     p.set_defaults(func=_handler)

@@ -17,11 +17,12 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+
+from nhsim.progress import Bar
 
 __all__ = ["RenderError", "BACKENDS", "DEFAULT_BACKEND", "backend", "check_backend", "check_options",
            "write_video", "render_frames", "parse_size", "shield_mujoco_import", "ffmpeg_path"]
@@ -245,37 +246,14 @@ class _Worker:
         self.log.close()
 
 
-class _Progress:
-    """One ``\r`` line on stderr (frames done, rate, time left) when it is a terminal; else quiet."""
-
-    def __init__(self, total: int, enabled: bool | None):
-        self.total, self.done, self.start = total, 0, time.perf_counter()
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-
-    def update(self, n: int) -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = f"{(self.total - self.done) / rate:.0f} s left" if rate > 0 else ""
-        bar = "#" * (24 * self.done // self.total)
-        sys.stderr.write(f"\rvideo [{bar:<24}] {self.done}/{self.total} frames, {rate:.1f} frames/s, {left}  ")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.done:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def render_frames(plan, *, workers: int | None = None, progress: bool | None = None) -> Iterator[np.ndarray]:
     """Yields the frames of a :class:`~nhsim.render.FramePlan` in order, rendered in parallel.
 
     Args:
       plan: The frames to draw.
       workers: Worker processes (each with its own GL context); default one per CPU core.
-      progress: Show a progress line on stderr; default only when stderr is a terminal.
+      progress: Show a progress bar on stderr (frames, rate, time left); default only when stderr is a
+        terminal.
 
     Yields:
       (height, width, 3) uint8 frames, frame 0 first.
@@ -328,7 +306,7 @@ def render_frames(plan, *, workers: int | None = None, progress: bool | None = N
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
     for th in threads:
         th.start()
-    bar = _Progress(n, progress)
+    bar = Bar(n, desc="video", unit="frames", enabled=progress)
     ok = False
     try:
         for i in range(len(chunks)):
