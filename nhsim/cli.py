@@ -128,11 +128,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from nhsim.errors import SimulationError
+    from nhsim.errors import SimulationError, quiet_simulation
 
     try:
         args = _parser().parse_args(argv)
-        return args.func(args)
+        with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
+            return args.func(args)
     except (_Usage, ValueError) as e:
         print(f"nhsim: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -51,6 +51,7 @@ import mujoco
 import numpy as np
 
 from nhsim.batch_plant import MODEL_PARAMS, BatchMujocoPlant, check_model_value, spec_with
+from nhsim.errors import quiet_simulation
 from nhsim.loop import first_robot, planner_period, simulate
 from nhsim.metrics import drift_metrics, run_header
 from nhsim.models import load_model, load_spec, scene_path
@@ -361,7 +362,11 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
       (rows, timing): one row per point (failed points carry the reason), and
       {"sim_steps", "physics_s", "ideal_s"}.
     """
-    points = list(points)
+    with quiet_simulation():
+        return _run_points(grid, list(points), nthread=nthread, ideal=ideal, on_progress=on_progress)
+
+
+def _run_points(grid: Grid, points: list[int], *, nthread: int, ideal, on_progress):
     s = _setup(grid, points[0])
     if s.spec.runner is not None:
         return _run_custom(grid, points, on_progress)
@@ -406,12 +411,29 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     rows = []
     for k, i in enumerate(points):
         if plant.failures[k] is not None:
-            rows.append(_row(grid, i, error=plant.failures[k]))
+            rows.append(_row(grid, i, error=_single_failure(grid, i, plant.failures[k])))
             continue
         one = {name: (v if name == "t" else v[:, k]) for name, v in traj.items()}
         model_k = model if columns["mass"] is None and columns["damping"] is None else plant.sim.get_model(k)
         rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", plant.friction[k], one, ideal, model_k)))
     return rows, timing
+
+
+def _single_failure(grid: Grid, index: int, reason: str) -> str:
+    """The reason ``nhsim.run`` gives for a point that failed in a batch.
+
+    MuJoCo resets a diverging simulation, so the time of the failing step is only in its
+    warning message, and a batch's threads deliver those messages without saying which
+    simulation raised them. The point is run again on its own (same arithmetic, so it fails at
+    the same step, and the run stops there) to give the row ``nhsim run``'s message; the
+    batch's ``reason`` is kept if that run does not fail.
+    """
+    values, model_values = grid.values(index)
+    try:
+        run(grid.scenario, plant=grid.plant, duration=grid.duration, **model_values, **values)
+    except SimulationError as e:
+        return str(e)
+    return reason
 
 
 def _run_custom(grid: Grid, points: list[int], on_progress) -> tuple[list[dict], dict]:

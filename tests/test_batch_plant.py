@@ -126,13 +126,19 @@ def test_swept_friction_is_the_friction_at_the_wheel_floor_contact():
 
 def test_diverging_robot_is_recorded_and_the_others_go_on():
     """A 1e-9 kg chassis on 0.5 kg wheels blows up (MuJoCo: bad qacc). MujocoPlant raises; the
-    batch records the same message for that row and keeps stepping the others, which stay
-    bit-identical to their own single runs."""
+    batch records the same reason for that row and keeps stepping the others, which stay
+    bit-identical to their own single runs. The times differ: MujocoPlant reports the step
+    MuJoCo found bad (from MuJoCo's message, errors.check_warnings), the batch the time since
+    MuJoCo's reset of that simulation, since its threads' messages do not say which simulation
+    warned; a sweep reruns such a point alone so its row has the single run's message
+    (test_robust.py)."""
     vals = values(tf=1.0, settle=0.0, inner="pid")
     plant, batch = batch_run(vals, duration=0.5, mass=[8.0, 1e-9, 9.0])
     with pytest.raises(SimulationError) as raised:
         single_run(vals, duration=0.5, fast=False, mass=1e-9)
-    assert plant.failures[1] == str(raised.value)
+    assert str(raised.value) == "simulation diverged at t=0.0000 s: MuJoCo warning mjWARN_BADQACC"
+    assert plant.failures[1].startswith("simulation diverged at t=")
+    assert plant.failures[1].split(": ", 1)[1] == str(raised.value).split(": ", 1)[1]
     assert "mjWARN_BADQACC" in plant.failures[1]
     assert plant.failures[0] is None and plant.failures[2] is None
     for i, m in ((0, 8.0), (2, 9.0)):

@@ -1,0 +1,78 @@
+"""Issue 12: a run folder is all one run or nothing; every input is checked before any work.
+
+Output folders that cannot be written, run folders swapped in whole, sweep rows that carry a
+checksum, the size of the work checked up front, and a divergence reported once with MuJoCo's
+own time.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import pytest
+
+import nhsim
+
+REPO = Path(__file__).resolve().parents[1]
+RUN = ["run", "ddr-flatness", "--set", "tf=2", "--duration", "2"]
+SWEEP = ["sweep", "ddr-flatness", "--param", "friction=0.5,1.0", "--set", "tf=1", "--set", "settle=0.1",
+         "--no-progress"]
+
+
+def nhsim_cli(*args, cwd=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "nhsim", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=timeout, env={**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": "0"})
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+# -- divergence ---------------------------------------------------------------------------------------
+
+
+def mujoco_failure_time(friction: float) -> float:
+    """The time of the state MuJoCo finds bad, stepping the DDR's scene at rest by hand: the
+    time before the step whose checks raised the warning (MuJoCo then resets the state, so
+    ``d.time`` afterwards is the time since that reset)."""
+    model = nhsim.load_model("ddr", friction=friction)
+    data = mujoco.MjData(model)
+    for _ in range(1000):
+        t, count = data.time, data.warning.number.sum()
+        mujoco.mj_step(model, data)
+        if data.warning.number.sum() > count:
+            return t
+    raise AssertionError("did not diverge")
+
+
+def test_a_divergence_is_one_line_at_the_time_mujoco_reports(tmp_path):
+    """nhsim used to say t=0.0020 s here, the time since MuJoCo's reset, while MuJoCo's own
+    warning (printed above nhsim's line, and into MUJOCO_LOG.TXT) said Time = 0.0040."""
+    expected = mujoco_failure_time(1e300)
+    assert expected > 0
+    proc = nhsim_cli("run", "ddr-flatness", "--friction", "1e300", "--out", str(tmp_path / "run"), cwd=tmp_path)
+    assert proc.returncode == 1
+    line = one_line(proc.stderr)
+    assert f"diverged at t={expected:.4f} s: MuJoCo warning mjWARN_BADQPOS" in line, line
+    assert list(tmp_path.iterdir()) == []  # no run folder, no MUJOCO_LOG.TXT
+
+
+def test_numpy_warnings_of_a_diverging_run_are_not_printed(tmp_path):
+    proc = nhsim_cli("run", "ddr-flatness", "--set", "tf=1e-300", "--plant", "ideal", "--out", str(tmp_path / "r"))
+    assert proc.returncode == 1 and "ideal plant diverged" in one_line(proc.stderr)
+
+
+def test_a_sweep_row_reports_the_time_nhsim_run_reports():
+    from nhsim.sweep import Grid, parse_axis, sweep
+
+    s = nhsim.get_scenario("ddr-flatness")
+    g = Grid("ddr-flatness", (parse_axis("friction=1e300,1", s),), fixed=(("tf", 1.0), ("settle", 0.1)))
+    row = sweep(g, progress=False).rows[0]
+    with pytest.raises(nhsim.SimulationError) as raised:
+        nhsim.run("ddr-flatness", friction=1e300, tf=1.0, settle=0.1)
+    assert row["status"] == "failed" and row["error"] == str(raised.value)
+    assert f"t={mujoco_failure_time(1e300):.4f} s" in row["error"]
