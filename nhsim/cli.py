@@ -127,11 +127,30 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+# Options whose value may start with "-" (a negative size, refused with its own message, not
+# argparse's "expected one argument"): "--size -640x480" is read as "--size=-640x480".
+_DASH_VALUES = ("--size",)
+
+
+def _join_dash_values(argv: list[str]) -> list[str]:
+    out, args = [], list(argv)
+    i = 0
+    while i < len(args):
+        if args[i] in _DASH_VALUES and i + 1 < len(args) and args[i + 1].startswith("-") \
+                and not args[i + 1].startswith("--") and len(args[i + 1]) > 1 and args[i + 1] != "-h":
+            out.append(f"{args[i]}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(args[i])
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from nhsim.errors import SimulationError, quiet_simulation
 
     try:
-        args = _parser().parse_args(argv)
+        args = _parser().parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv))
         with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
             return args.func(args)
     except (_Usage, ValueError) as e:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import os
 import time
 from typing import Any, Callable
 
@@ -11,7 +13,14 @@ import numpy as np
 
 from controllers.base import Planner
 
-__all__ = ["simulate", "planner_period", "check_duration", "first_robot", "simulate_against_ideal"]
+__all__ = ["simulate", "planner_period", "check_duration", "first_robot", "simulate_against_ideal", "check_work",
+           "check_run_work", "memory_limit", "SAMPLE_BYTES", "ROBOT_SAMPLE_BYTES"]
+
+# Memory a run holds per planner period until it ends (the samples, then their stacked arrays),
+# measured on CPython 3.11: a DDR run on MuJoCo with its ideal reference holds about 3.3 kB a
+# period for one robot and 0.65 kB more per further robot of a batch. Rounded up.
+SAMPLE_BYTES, ROBOT_SAMPLE_BYTES = 3_500, 700
+MEMORY_FRACTION = 0.5  # of this machine's physical memory, for one run's (or one batch's) samples
 
 
 def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, period: float) -> dict[str, np.ndarray]:
@@ -55,6 +64,105 @@ def check_duration(duration: Any) -> float:
             or not (math.isfinite(duration) and duration > 0)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
     return duration
+
+
+def memory_limit() -> int:
+    """Bytes one run (or one sweep batch) may hold: :data:`MEMORY_FRACTION` of physical memory."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not POSIX: assume 8 GB
+        total = 8 << 30
+    return int(MEMORY_FRACTION * total)
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+def check_work(*, duration: float, period: float, robots: int = 1, what: str = "the run") -> int:
+    """Refuses, before any work, a run whose samples would not fit in memory.
+
+    A run records every planner period of every robot until it ends: ``duration / period + 1``
+    samples of about :data:`SAMPLE_BYTES` + ``robots`` x :data:`ROBOT_SAMPLE_BYTES` bytes each.
+    That must stay within :func:`memory_limit` (half of this machine's memory).
+
+    Args:
+      duration: Simulated seconds (positive, finite; see :func:`check_duration`).
+      period: Planner period (s).
+      robots: Robots simulated together (a batch).
+      what: The run, for the message ("ddr-flatness", "the sweep's batches").
+
+    Returns:
+      The number of samples per robot.
+
+    Raises:
+      ValueError: one line with the figures: samples, the memory they need and the limit.
+    """
+    check_duration(duration)
+    if isinstance(robots, bool) or not isinstance(robots, int) or robots < 1:
+        raise ValueError(f"batch must be a whole number >= 1, got {robots!r}")
+    ticks = duration / period  # a float: inf for an absurd duration, never an OverflowError
+    need = (ticks + 1) * (SAMPLE_BYTES + robots * ROBOT_SAMPLE_BYTES)
+    limit = memory_limit()
+    if not math.isfinite(need) or need > limit:
+        per = SAMPLE_BYTES + robots * ROBOT_SAMPLE_BYTES
+        robots_text = f" x {robots} robots" if robots > 1 else ""
+        count = (f"{ticks + 1:.3g} planner samples{robots_text}, about {_gb(need)}" if math.isfinite(need)
+                 else f"more than 1e+308 planner samples{robots_text}")
+        raise ValueError(f"{what} over {duration:g} s at {1 / period:.4g} Hz would hold {count} in memory; this "
+                         f"machine allows {_gb(limit)} (half its memory, {limit / per:.3g} samples): shorten the "
+                         f"duration or lower planner_rate")
+    return max(1, int(round(ticks))) + 1
+
+
+@functools.lru_cache(maxsize=None)
+def _timestep(robot: str) -> float:
+    from nhsim.models import load_model
+
+    return float(load_model(robot).opt.timestep)
+
+
+def check_run_work(scenario: Any, *, duration: float | None = None, batch: int = 1,
+                   params: dict[str, Any] | None = None) -> None:
+    """:func:`check_work` for ``nhsim.run``'s arguments, before anything is built or run.
+
+    Args:
+      scenario: A scenario name or a user's planner (a DDR scenario).
+      duration: ``nhsim.run``'s duration (None: the scenario's, from its parameters).
+      batch: Robots simulated together.
+      params: Scenario parameters as given to ``nhsim.run``.
+
+    Raises:
+      ValueError: an unknown scenario or bad parameter (the messages ``nhsim.run`` gives), a bad
+        duration, or a run too large for this machine.
+    """
+    from nhsim.params import resolve
+
+    params = dict(params or {})
+    if isinstance(scenario, str):
+        from nhsim.scenarios import get_scenario
+
+        spec = get_scenario(scenario)
+        values = resolve(spec.all_params, params, scenario=spec.name)
+        robot, name = spec.robot, spec.name
+        if duration is None:
+            duration = spec.duration(values)
+        rate = values.get("planner_rate", 100.0)
+    else:  # a user's planner: nhsim.run validates its parameters and requires a duration
+        from nhsim.scenario import STACK_PARAMS
+
+        robot, name = "ddr", type(scenario).__name__
+        rate = params.get("planner_rate", next(p.default for p in STACK_PARAMS if p.name == "planner_rate"))
+        if duration is None or isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
+            return
+    if duration is not None and not (isinstance(duration, float) and math.isnan(duration)):
+        check_duration(duration)
+        dt = _timestep(robot)
+        steps = 1.0 / (rate * dt)
+        if not math.isfinite(steps):
+            raise ValueError(f"planner_rate must be a sampling rate a float can invert (Hz), got {rate:g}")
+        period = max(1, round(steps)) * dt
+        check_work(duration=duration, period=period, robots=batch, what=name)
 
 
 def first_robot(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

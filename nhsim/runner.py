@@ -10,7 +10,7 @@ import numpy as np
 from controllers.base import Planner
 from nhsim.batch_plant import spec_with
 from nhsim.kinematics import to_chained
-from nhsim.loop import check_duration, planner_period, simulate_against_ideal
+from nhsim.loop import check_duration, check_run_work, planner_period, simulate_against_ideal
 from nhsim.metrics import drift_metrics, run_header, run_timing
 from nhsim.models import load_spec
 from nhsim.params import Param, resolve
@@ -57,6 +57,7 @@ def run(scenario: str | Planner, *, plant: str = "mujoco", friction: float | Non
         robot other than the DDR.
       SimulationError: the simulation diverged.
     """
+    check_run_work(scenario, duration=duration, batch=batch, params=params)
     spec = _custom(scenario) if isinstance(scenario, Planner) else get_scenario(scenario)
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")

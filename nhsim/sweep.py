@@ -52,7 +52,7 @@ import numpy as np
 
 from nhsim.batch_plant import MODEL_PARAMS, BatchMujocoPlant, check_model_value, spec_with
 from nhsim.errors import quiet_simulation
-from nhsim.loop import first_robot, planner_period, simulate
+from nhsim.loop import check_work, first_robot, planner_period, simulate
 from nhsim.metrics import drift_metrics, run_header
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
@@ -76,6 +76,9 @@ NOT_IN_ROWS = ("params", "versions", "wall_time_s", "realtime_factor")
 LEADING = ("point", "status", "error")
 RESULTS, META = "results.csv", "sweep.json"
 FORMAT = 2  # 2: rows record mass_kg, chassis_mass_kg and wheel_damping_nms
+# Each row stays in memory and results.csv is rewritten after every batch: a sweep this large
+# is already a day of physics on one machine.
+MAX_POINTS = 100_000
 
 
 # -- the grid ---------------------------------------------------------------------------------
@@ -113,8 +116,11 @@ def _numbers(name: str, text: str, check: Callable[[float], Any]) -> list:
             raise ValueError(f"--param {name}: START:STOP:COUNT must be numbers, got {text!r}") from None
         if not (math.isfinite(start) and math.isfinite(stop)):
             raise ValueError(f"--param {name}: START and STOP must be finite, got {text!r}")
-        if count != int(count) or count < 1:
+        if not math.isfinite(count) or count != int(count) or count < 1:
             raise ValueError(f"--param {name}: COUNT must be a whole number >= 1, got {parts[2]!r}")
+        if count > MAX_POINTS:
+            raise ValueError(f"--param {name}: COUNT {parts[2]} is more points than a sweep holds "
+                             f"({MAX_POINTS:,}: every row stays in memory); sweep a coarser grid")
         return [check(float(v)) for v in np.linspace(start, stop, int(count))]
     return [check(v) for v in text.split(",")]
 
@@ -190,6 +196,10 @@ class Grid:
         if spec.runner is not None and set(model_axes) - {"friction"}:
             raise ValueError(f"{self.scenario} runs on robot {spec.robot!r}: of the model parameters "
                              f"only friction can be swept there")
+        if self.size > MAX_POINTS:
+            shape = " x ".join(f"{len(a.values)} {a.name}" for a in self.axes)
+            raise ValueError(f"the grid has {self.size:,} points ({shape}), more than a sweep holds "
+                             f"({MAX_POINTS:,}: every row stays in memory); sweep a coarser grid")
         resolve(spec.all_params, dict(self.fixed), scenario=spec.name)
         if "friction" in model_axes:  # e.g. a scene without a floor has no friction to sweep
             load_spec(spec.robot, friction=next(a for a in self.axes if a.name == "friction").values[0])
@@ -230,6 +240,37 @@ class Grid:
 
 
 # -- running batches of points -----------------------------------------------------------------
+
+
+def check_grid_work(grid: Grid, *, batch: int) -> None:
+    """Refuses, before anything is written, a sweep whose batches would not fit in memory.
+
+    Each batch holds the samples of up to ``batch`` robots (one for robots with their own
+    runner) over its points' duration: :func:`nhsim.loop.check_work` for the longest run of the
+    grid. Durations and planner rates depend only on the scenario parameters, so each of their
+    combinations is checked once.
+
+    Raises:
+      ValueError: one line with the figures (see :func:`nhsim.loop.check_work`).
+    """
+    spec = get_scenario(grid.scenario)
+    robots = 1 if spec.runner is not None else min(batch, grid.size)
+    dt = float(load_model(spec.robot).opt.timestep)
+    scenario_axes = [a for a in grid.axes if not a.model]
+    worst = None
+    for combo in itertools.product(*(a.values for a in scenario_axes)):
+        given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
+        values = resolve(spec.all_params, given, scenario=spec.name)
+        duration = spec.duration(values) if grid.duration is None else float(grid.duration)
+        steps = 1.0 / (values["planner_rate"] * dt)
+        if not math.isfinite(steps):
+            raise ValueError(f"planner_rate must be a sampling rate a float can invert (Hz), "
+                             f"got {values['planner_rate']:g}")
+        period = max(1, round(steps)) * dt
+        if worst is None or duration / period > worst[0] / worst[1]:
+            worst = (duration, period)
+    check_work(duration=worst[0], period=worst[1], robots=robots,
+               what=f"{grid.scenario} sweep" + (f" (batches of {robots})" if robots > 1 else ""))
 
 
 def _group_key(grid: Grid, index: int) -> str:
@@ -751,6 +792,7 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
         raise ValueError("--address is for --executor ray")
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
+    check_grid_work(grid, batch=batch)
     folder = None if out is None else _Folder(Path(out), grid)
     with contextlib.ExitStack() as stack:
         if executor == "ray":

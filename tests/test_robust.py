@@ -8,12 +8,14 @@ own time.
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import mujoco
 import pytest
 
 import nhsim
+from nhsim.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = ["run", "ddr-flatness", "--set", "tf=2", "--duration", "2"]
@@ -30,6 +32,44 @@ def one_line(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
     return lines[0]
+
+
+# -- the size of the work ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args", [["--duration", "1e308"], ["--set", "tf=1e308"], ["--duration", "1e9"]])
+def test_a_run_too_large_for_memory_is_one_line_with_the_figures(tmp_path, capsys, args):
+    out = tmp_path / "run"
+    assert main(["run", "ddr-flatness", *args, "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "planner samples" in line and "GB" in line and "half its memory" in line
+    assert not out.exists()
+
+
+def test_nhsim_run_checks_the_size_of_the_work_first():
+    with pytest.raises(ValueError, match="planner samples"):
+        nhsim.run("ddr-flatness", duration=1e308)
+    with pytest.raises(ValueError, match="planner samples"):
+        nhsim.run("car-flatness", duration=1e12)
+    with pytest.raises(ValueError, match=r"x 64 robots"):
+        nhsim.run("ddr-flatness", duration=1e5, batch=64)
+
+
+@pytest.mark.parametrize("param, words", [("friction=0.1:1:1e9", "COUNT 1e9"),
+                                          ("tf=1:2:1000", "1,000,000 points")])
+def test_a_sweep_grid_too_large_is_refused_before_it_is_built(tmp_path, param, words):
+    out = tmp_path / "s"
+    extra = ["--param", "friction=0.1:1:1000"] if param.startswith("tf") else []
+    started = time.perf_counter()
+    proc = nhsim_cli("sweep", "ddr-flatness", "--param", param, *extra, "--out", str(out), timeout=60)
+    assert proc.returncode == 2 and words in one_line(proc.stderr) and "100,000" in proc.stderr
+    assert time.perf_counter() - started < 30 and not out.exists()
+
+
+@pytest.mark.parametrize("size", [["--size", "-640x480"], ["--size=-640x480"]])
+def test_a_negative_video_size_is_refused_in_its_own_words(tmp_path, capsys, size):
+    assert main([*RUN, "--video", *size, "--out", str(tmp_path / "run")]) == 2
+    assert "video width must be an even number of pixels" in one_line(capsys.readouterr().err)
 
 
 # -- divergence ---------------------------------------------------------------------------------------
