@@ -74,6 +74,7 @@ def _video_options(args) -> dict | None:
 
 def _cmd_run(args) -> int:
     import nhsim
+    from nhsim.results import check_run_folder
     from nhsim.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
@@ -84,9 +85,10 @@ def _cmd_run(args) -> int:
 
         check_options(**video)
         check_backend()
+    out = Path(args.out) if args.out else Path("renders") / args.scenario
+    check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     result = nhsim.run(args.scenario, plant=args.plant, friction=args.friction, mass=args.mass, damping=args.damping,
                        duration=args.duration, **params)
-    out = Path(args.out) if args.out else Path("renders") / args.scenario
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "

@@ -8,6 +8,7 @@ can do (:data:`nhsim.ddr_scenarios.PIONEER_TIMING`), drawn against book time t/l
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -480,36 +481,49 @@ FIGURES: dict[str, Callable] = {
 }
 
 
-def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Callable[[str], None] | None = None
-                 ) -> list[Path]:
+def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Callable[[str], None] | None = None,
+                 bar: bool | None = False) -> list[Path]:
     """Draws the figures into ``out`` as NAME.png (written atomically); returns their paths.
+
+    ``out`` is checked before any run (a file, a path under a file or a folder this process
+    cannot write is refused) and held locked while the figures are drawn, so temporary files of
+    an earlier, killed call there are removed at the end.
 
     Args:
       out: Output folder.
       only: Names from :data:`FIGURES` to draw (default all).
       progress: Called with each file's path once it is written.
+      bar: Draw a progress bar on stderr (figures done, rate, time left); None: only on a terminal.
 
     Raises:
-      ValueError: an unknown figure name.
+      ValueError: an unknown figure name, an output folder that cannot be written, or one that
+        another ``nhsim figures`` is writing.
     """
     import matplotlib.pyplot as plt
 
-    from nhsim.results import atomic_write
+    from nhsim.progress import Bar
+    from nhsim.results import atomic_write, check_writable, folder_lock, remove_strays
 
     names = list(FIGURES) if not only else list(only)
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
+    out = check_writable(out)
+    out.mkdir(parents=True, exist_ok=True)
     runs, paths = _Runs(), []
-    for name in names:
-        fig = FIGURES[name](runs)
-        path = Path(out) / f"{name}.png"
-        with atomic_write(path) as f:
-            fig.savefig(f, format="png", dpi=90)
-        plt.close(fig)
-        paths.append(path)
-        if progress is not None:
-            progress(str(path))
+    with folder_lock(out, busy=f"{out} is being written by another nhsim figures; wait for it or use another --out"), \
+            Bar(len(names), desc="figures", unit="figures", enabled=bar) as meter:
+        for name in names:
+            fig = FIGURES[name](runs)
+            path = out / f"{name}.png"
+            with atomic_write(path) as f:
+                fig.savefig(f, format="png", dpi=90)
+            plt.close(fig)
+            paths.append(path)
+            meter.update()
+            if progress is not None:
+                progress(str(path))
+        remove_strays(out, tuple(f".{name}.png.*.tmp" for name in FIGURES))
     return paths
 
 
@@ -519,13 +533,20 @@ def _handler(args) -> int:
         unknown = [n for n in only if n not in FIGURES]
         if unknown:
             raise ValueError(f"unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
-    make_figures(args.out, only=only, progress=lambda p: print(f"wrote {p}"))
+    from tqdm import tqdm
+
+    # tqdm.write prints above a bar being drawn (and plainly without one).
+    make_figures(args.out, only=only, progress=lambda p: tqdm.write(f"wrote {p}", file=sys.stdout), bar=args.progress)
     return 0
 
 
 def add_parser(subparsers) -> None:
-    """Adds ``nhsim figures [--out DIR] [--only NAME,...]``."""
+    """Adds ``nhsim figures [--out DIR] [--only NAME,...] [--progress|--no-progress]``."""
+    from nhsim.progress import add_progress_flags
+
     p = subparsers.add_parser("figures", help="regenerate the chapter's figures (ideal plant, physics overlaid) as PNG")
     p.add_argument("--out", default="renders/figures", help="output folder (default renders/figures)")
     p.add_argument("--only", default=None, metavar="NAME,...", help=f"some of: {', '.join(FIGURES)}")
+    add_progress_flags(p)
     p.set_defaults(func=_handler)
+

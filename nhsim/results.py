@@ -1,19 +1,42 @@
-"""Run results and atomic writing of their files."""
+"""Run results, run folders written as one transaction, and atomic writing of single files.
+
+A run folder holds exactly one run: metrics.json, trajectory.npz, plot.png and (with a video)
+video.mp4. :meth:`RunResult.save` writes all of them into a fresh hidden folder beside it
+(``.NAME.XXXX.tmp``), metrics.json last with the size and SHA-256 of every other file
+(``files``), and then swaps that folder in for the old one in one step (Linux
+``renameat2(RENAME_EXCHANGE)``; elsewhere two renames, with a moment where the folder is
+absent). So whenever it is killed, ``NAME`` holds the old run whole or the new run whole, and
+metrics.json describes the files beside it. Hidden folders left by a killed save are removed by
+the next save beside them; a folder holding files nhsim did not write is refused, never
+emptied.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
+import errno
+import fnmatch
+import glob
+import hashlib
 import io
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 import numpy as np
 
-__all__ = ["RunResult", "atomic_write", "write_json"]
+__all__ = ["RunResult", "RUN_FILES", "atomic_write", "write_json", "check_writable", "check_run_folder",
+           "folder_lock", "remove_strays"]
+
+# What a run folder may hold: the run's files and the temporary names nhsim writes them under.
+RUN_FILES = ("metrics.json", "trajectory.npz", "plot.png", "video.mp4")
+_RUN_TEMPS = tuple(f".{name}.*.tmp" for name in RUN_FILES) + (".video.*.mp4",)
+PROBE_PREFIX = ".nhsim-probe."  # check_writable's probe files
 
 
 @contextlib.contextmanager
@@ -47,6 +70,219 @@ def write_json(path: Path, obj: Any) -> None:
         f.write("\n")
 
 
+# -- checking an output folder before any work ------------------------------------------------------
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_writable(path: str | os.PathLike, *, flag: str = "--out") -> Path:
+    """Checks that ``path`` is, or can be made, a folder this process writes into.
+
+    Creates and removes a probe file in ``path`` or, if it does not exist yet, in its nearest
+    existing ancestor (where ``mkdir -p`` would start), so read-only folders, paths under a file
+    and full or read-only file systems are refused before any simulation runs.
+
+    Args:
+      path: The output folder.
+      flag: How the message names it (the CLI option).
+
+    Returns:
+      ``path`` as a Path.
+
+    Raises:
+      ValueError: one line: ``path`` is a file, lies under a file, or cannot be written.
+    """
+    path = Path(path)
+    if os.path.lexists(path) and not path.is_dir():
+        raise ValueError(f"{flag} {path} is a file, not a folder; give a folder path")
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        raise ValueError(f"{flag} {path} lies under {base}, which is a file, not a folder; give a folder path")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=PROBE_PREFIX, dir=base)
+        os.close(fd)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(probe)
+    except OSError as e:
+        raise ValueError(f"{flag} {path}: cannot write in {base} ({e.strerror or e}); "
+                         "choose a folder you can write to") from None
+    return path
+
+
+def _foreign(folder: Path) -> list[str]:
+    """Entries of a run folder that nhsim did not write."""
+    names = []
+    for entry in sorted(os.listdir(folder)):
+        ours = entry in RUN_FILES or any(fnmatch.fnmatchcase(entry, p) for p in (*_RUN_TEMPS, PROBE_PREFIX + "*"))
+        if not ours or (folder / entry).is_dir():
+            names.append(entry)
+    return names
+
+
+def check_run_folder(out: str | os.PathLike, *, flag: str = "--out") -> Path:
+    """Checks, before any work, that a run can be saved into ``out`` (see :meth:`RunResult.save`).
+
+    The run is written beside ``out`` and swapped in, so the folder holding ``out`` must be
+    writable, and ``out`` itself too if it exists (its old run is removed); ``out`` must not be
+    the working folder (or hold it), and may hold only nhsim's run files.
+
+    Raises:
+      ValueError: one line naming the problem and what to do.
+    """
+    out = Path(out)
+    absolute, cwd = Path(os.path.realpath(out)), Path(os.path.realpath(os.getcwd()))
+    if absolute == absolute.parent or cwd == absolute or absolute in cwd.parents:
+        raise ValueError(f"{flag} {out} is the working folder (or holds it); a run folder is replaced whole "
+                         "when it is written: give a folder of its own, e.g. runs/NAME")
+    check_writable(out, flag=flag)
+    check_writable(absolute.parent, flag=flag)
+    if out.is_dir():
+        foreign = _foreign(out)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise ValueError(f"{flag} {out} holds files nhsim did not write ({shown}); a run folder holds exactly "
+                             f"one run, which replaces it whole: move them or use another {flag}")
+    return out
+
+
+# -- locks and strays -------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path, *, busy: str | None = None) -> Iterator[bool]:
+    """Holds an exclusive ``flock`` on a folder (no lock file) while inside.
+
+    Args:
+      folder: An existing folder.
+      busy: The message of the ValueError raised if another process holds the lock; None yields
+        False instead.
+
+    Yields:
+      True if the lock is held; False if another process holds it (``busy`` None) or this file
+      system has no such locks.
+    """
+    import fcntl
+
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            held = True
+        except BlockingIOError:
+            if busy is not None:
+                raise ValueError(busy) from None
+            held = False
+        except OSError:  # no flock here (some network file systems): go on unlocked
+            held = False
+        yield held
+    finally:
+        os.close(fd)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+def remove_strays(folder: Path, patterns: tuple[str, ...]) -> list[str]:
+    """Removes the temporary files and folders of killed writes in ``folder`` matching ``patterns``.
+
+    A temporary folder that another process still holds locked (a save in progress) is kept.
+    Call it where no other nhsim process writes single files of those names (under the sweep's
+    lock, say). Returns the names removed.
+    """
+    removed = []
+    with contextlib.suppress(FileNotFoundError):
+        for entry in sorted(os.listdir(folder)):
+            if not any(fnmatch.fnmatchcase(entry, p) for p in patterns):
+                continue
+            path = folder / entry
+            if path.is_dir() and not path.is_symlink():
+                try:
+                    with folder_lock(path) as held:
+                        if not held:
+                            continue
+                        shutil.rmtree(path, ignore_errors=True)
+                except FileNotFoundError:
+                    continue
+            else:
+                _remove(path)
+            removed.append(entry)
+    return removed
+
+
+# -- swapping a folder in ------------------------------------------------------------------------
+
+
+_AT_FDCWD, _RENAME_EXCHANGE = -100, 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swaps two paths atomically (Linux renameat2); False where that is unavailable."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _swap_in(new: Path, out: Path) -> Path | None:
+    """Puts folder ``new`` at ``out``; returns where the old ``out`` went (to remove), or None."""
+    if os.path.lexists(out):
+        if _exchange(new, out):
+            return new
+        aside = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+        os.rmdir(aside)  # a unique name of the stray pattern, for the old run while the new one moves in
+        os.rename(out, aside)
+        try:
+            os.rename(new, out)
+        except BaseException:
+            os.rename(aside, out)
+            raise
+        return aside
+    os.rename(new, out)
+    return None
+
+
+def _describe(path: Path) -> dict[str, Any]:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return {"bytes": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def _write_file(path: Path, write: Callable[[Any], None]) -> None:
+    with open(path, "wb") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+
+
 @dataclasses.dataclass(frozen=True)
 class RunResult:
     """One scenario run.
@@ -63,13 +299,15 @@ class RunResult:
     plotter: Callable[["RunResult", Any], None] | None = None
 
     def save(self, out: str | os.PathLike, *, plot: bool = True, video: bool = False, **video_options: Any) -> Path:
-        """Writes trajectory.npz, plot.png, video.mp4 (if ``video``) and, last, metrics.json into ``out``.
+        """Writes the run folder ``out`` whole: trajectory.npz, plot.png, video.mp4 (if ``video``), metrics.json.
 
-        Each file is written to a temporary name and renamed, so an interrupted save leaves
-        complete files or none; metrics.json is written last and marks a finished run.
+        The files are written into a fresh hidden folder beside ``out`` and swapped in for the
+        old ``out`` at the end (see the module's docstring), so an interrupted or killed save
+        leaves the old run whole or the new run whole. metrics.json, written last, adds
+        ``files``: the size and SHA-256 of each other file of the run.
 
         Args:
-          out: Output folder (created if missing).
+          out: The run folder (created if missing; replaced whole if it holds a run).
           plot: Write plot.png.
           video: Write video.mp4; the offscreen backend is checked before any file is written.
           **video_options: Passed to :func:`nhsim.video.write_video` (width, height, fps, speed,
@@ -79,6 +317,8 @@ class RunResult:
           ``out`` as a Path.
 
         Raises:
+          ValueError: ``out`` cannot be written, or holds files nhsim did not write
+            (:func:`check_run_folder`), or a bad video option.
           nhsim.video.RenderError: ``video`` and the offscreen backend cannot start.
         """
         out = Path(out)
@@ -89,18 +329,38 @@ class RunResult:
             check_backend()
         elif video_options:
             raise ValueError(f"video options {sorted(video_options)} need video=True")
-        with atomic_write(out / "trajectory.npz") as f:
-            np.savez(f, **self.trajectory)
-        if plot:
-            plotter = self.plotter
-            if plotter is None:
-                from nhsim.plot import plot_run as plotter
+        check_run_folder(out)
+        parent = Path(os.path.abspath(out)).parent
+        parent.mkdir(parents=True, exist_ok=True)
+        new = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+        old = None
+        try:
+            with folder_lock(new):  # marks the folder as a save in progress for remove_strays
+                os.chmod(new, 0o777 & ~_umask())  # mkdtemp makes 0700; a run folder is an ordinary one
+                files = {}
+                _write_file(new / "trajectory.npz", lambda f: np.savez(f, **self.trajectory))
+                files["trajectory.npz"] = _describe(new / "trajectory.npz")
+                if plot:
+                    plotter = self.plotter
+                    if plotter is None:
+                        from nhsim.plot import plot_run as plotter
 
-            with atomic_write(out / "plot.png") as f:
-                plotter(self, f)
-        if video:
-            from nhsim.video import write_video
+                    _write_file(new / "plot.png", lambda f: plotter(self, f))
+                    files["plot.png"] = _describe(new / "plot.png")
+                if video:
+                    from nhsim.video import write_video
 
-            write_video(self, out / "video.mp4", **video_options)
-        write_json(out / "metrics.json", self.metrics)
+                    write_video(self, new / "video.mp4", **video_options)
+                    files["video.mp4"] = _describe(new / "video.mp4")
+                text = json.dumps({**self.metrics, "files": files}, indent=2, sort_keys=False) + "\n"
+                _write_file(new / "metrics.json", lambda f: f.write(text.encode()))
+                _fsync_dir(new)
+                old = _swap_in(new, Path(os.path.abspath(out)))
+        except BaseException:
+            shutil.rmtree(new, ignore_errors=True)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        _fsync_dir(parent)
+        remove_strays(parent, (f".{glob.escape(out.name)}.*.tmp", PROBE_PREFIX + "*"))
         return out

@@ -43,7 +43,9 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
+import zlib
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -58,7 +60,7 @@ from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, SimulationError
 from nhsim.progress import Bar
-from nhsim.results import atomic_write, write_json
+from nhsim.results import atomic_write, check_writable, remove_strays, write_json
 from nhsim.robot import ddr_params
 from nhsim.runner import ddr_trajectory, run
 from nhsim.scenario import Scenario, make_torque_layer
@@ -75,10 +77,16 @@ TORQUE_ONLY = ("inner", "kp_w", "ki_w", "kd_w", "k_fl")
 NOT_IN_ROWS = ("params", "versions", "wall_time_s", "realtime_factor")
 LEADING = ("point", "status", "error")
 RESULTS, META = "results.csv", "sweep.json"
-FORMAT = 2  # 2: rows record mass_kg, chassis_mass_kg and wheel_damping_nms
+# 2: rows record mass_kg, chassis_mass_kg and wheel_damping_nms; 3: each row ends with its checksum.
+FORMAT = 3
+FORMATS = {1: "rows without the model parameters", 2: "rows without checksums",
+           3: "rows with the model parameters and a checksum"}
+CHECKSUM = "row_crc32"  # last column: crc32 of the row's other fields as written (a row cut short fails it)
 # Each row stays in memory and results.csv is rewritten after every batch: a sweep this large
 # is already a day of physics on one machine.
 MAX_POINTS = 100_000
+# Temporary files of killed writes in a sweep folder, removed when the sweep resumes.
+STRAYS = (f".{RESULTS}.*.tmp", f".{META}.*.tmp", ".drift_vs_*.png.*.tmp")
 
 
 # -- the grid ---------------------------------------------------------------------------------
@@ -526,11 +534,48 @@ def _parse(text: str) -> Any:
     return text
 
 
-def read_rows(path: Path) -> dict[int, dict[str, Any]]:
-    """Rows of a results.csv by point index (typed: numbers parsed, empty cells None)."""
+def _checksum(fields: Sequence[str]) -> str:
+    return f"{zlib.crc32(chr(31).join(fields).encode()):08x}"
+
+
+def read_rows(path: Path, *, notice: Callable[[str], None] | None = None) -> dict[int, dict[str, Any]]:
+    """Rows of a results.csv by point index (typed: numbers parsed, empty cells None).
+
+    A row is kept only if it is whole: as many fields as the header, its last field
+    (:data:`CHECKSUM`) the crc32 of the others as written, and a point index. Others (a file cut
+    mid-row, a line edited by hand) are dropped, and ``notice`` is told once which points were
+    dropped, so that a resumed sweep runs them again.
+
+    Args:
+      path: The results.csv.
+      notice: Called with a one-line message when rows are dropped (default: printed on stderr).
+    """
+    if notice is None:
+        def notice(message: str) -> None:
+            print(f"nhsim: {message}", file=sys.stderr)
+
     with open(path, newline="") as f:
-        rows = [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    return {int(r["point"]): r for r in rows}
+        text = f.read()
+    lines = list(csv.reader(io.StringIO(text)))
+    rows, bad = {}, []
+    header = lines[0] if lines else []
+    if not header or header[-1] != CHECKSUM or header[:len(LEADING)] != list(LEADING):
+        if text.strip():
+            notice(f"{path}: the header is cut short or not nhsim's; all {max(0, len(lines) - 1)} rows will be run again")
+        return {}
+    for number, fields in enumerate(lines[1:], start=2):
+        ok = len(fields) == len(header) and fields[-1] == _checksum(fields[:-1])
+        if ok:
+            row = {k: _parse(v) for k, v in zip(header[:-1], fields[:-1])}
+            if isinstance(row["point"], int):
+                rows[row["point"]] = row
+                continue
+        bad.append(f"point {fields[0]}" if fields and fields[0].isdigit() else f"line {number}")
+    if bad:
+        shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        notice(f"{path}: dropped {len(bad)} incomplete or damaged row{'s' if len(bad) > 1 else ''} ({shown}); "
+               f"{'they' if len(bad) > 1 else 'it'} will be run again")
+    return rows
 
 
 def _columns(rows: dict[int, dict[str, Any]]) -> list[str]:
@@ -544,10 +589,11 @@ def _columns(rows: dict[int, dict[str, Any]]) -> list[str]:
 def _write_rows(path: Path, rows: dict[int, dict[str, Any]]) -> None:
     columns = _columns(rows)
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([*columns, CHECKSUM])
     for i in sorted(rows):
-        writer.writerow({k: _format(rows[i].get(k)) for k in columns})
+        fields = [_format(rows[i].get(k)) for k in columns]
+        writer.writerow([*fields, _checksum(fields)])
     with atomic_write(path, "w") as f:
         f.write(buffer.getvalue())
 
@@ -579,7 +625,12 @@ class _Folder:
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"--out {self.out} is a file, not a folder")
         if self.meta_path.exists():
-            self.previous = self._check(json.loads(self.meta_path.read_text()))
+            try:
+                meta = json.loads(self.meta_path.read_text())
+            except (ValueError, UnicodeDecodeError) as e:
+                raise ValueError(f"{self.meta_path} is damaged ({type(e).__name__}: {str(e).splitlines()[0]}); "
+                                 "use another --out") from None
+            self.previous = self._check(meta)
             if self.rows_path.exists():
                 self.rows = {i: r for i, r in read_rows(self.rows_path).items() if 0 <= i < grid.size}
         elif self.rows_path.exists():
@@ -588,8 +639,11 @@ class _Folder:
     def _check(self, meta: dict[str, Any]) -> dict[str, Any]:
         grid, robot = self.grid, get_scenario(self.grid.scenario).robot
         if meta.get("format") != FORMAT:
-            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {meta.get('format')}, "
-                             f"this is {FORMAT}): its rows would not match; use another --out")
+            old = meta.get("format")
+            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {old}: "
+                             f"{FORMATS.get(old, 'unknown to this nhsim')}; this one writes format {FORMAT}: "
+                             f"{FORMATS[FORMAT]}), so its rows cannot be resumed: give a new --out to run the "
+                             f"sweep afresh, or resume it with the nhsim that wrote it")
         if meta.get("grid_hash") != grid.digest():
             old = meta.get("grid", {})
             axes = ", ".join(f"{a['name']}[{len(a['values'])}]" for a in old.get("axes", []))
@@ -604,6 +658,7 @@ class _Folder:
 
     @contextlib.contextmanager
     def locked(self):
+        """Creates the folder and holds its lock; removes temporary files of killed writes there."""
         import fcntl
 
         self.out.mkdir(parents=True, exist_ok=True)
@@ -612,6 +667,7 @@ class _Folder:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise ValueError(f"{self.out} is being written by another nhsim sweep; wait for it or use another --out") from None
+            remove_strays(self.out, STRAYS)
             yield
 
     def add(self, rows: Iterable[dict[str, Any]]) -> None:
@@ -793,7 +849,7 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
     check_grid_work(grid, batch=batch)
-    folder = None if out is None else _Folder(Path(out), grid)
+    folder = None if out is None else _Folder(check_writable(out), grid)
     with contextlib.ExitStack() as stack:
         if executor == "ray":
             stack.enter_context(_ray_session(address))

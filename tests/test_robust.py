@@ -5,6 +5,8 @@ checksum, the size of the work checked up front, and a divergence reported once 
 own time.
 """
 
+import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -12,10 +14,15 @@ import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 
 import nhsim
+import nhsim.figures
+import nhsim.results
+import nhsim.sweep
 from nhsim.cli import main
+from nhsim.sweep import read_rows
 
 REPO = Path(__file__).resolve().parents[1]
 RUN = ["run", "ddr-flatness", "--set", "tf=2", "--duration", "2"]
@@ -32,6 +39,169 @@ def one_line(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
     return lines[0]
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fails the test if a run, a sweep point or a figure's run starts."""
+    def boom(*args, **kwargs):
+        raise AssertionError("a simulation started before the output folder was checked")
+
+    monkeypatch.setattr(nhsim, "run", boom)
+    monkeypatch.setattr(nhsim.sweep, "run_points", boom)
+    monkeypatch.setattr(nhsim.sweep, "ideal_reference", boom)
+    monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
+
+
+COMMANDS = {"run": RUN, "sweep": SWEEP, "figures": ["figures", "--only", "fig14_10"]}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("where", ["file", "under a file"])
+def test_an_out_that_is_or_lies_under_a_file_is_one_line_before_any_simulation(tmp_path, capsys, no_simulation,
+                                                                               command, where):
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    out = afile if where == "file" else afile / "sub" / "run"
+    assert main([*COMMANDS[command], "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert str(out) in line and ("is a file" in line or "under" in line)
+    assert afile.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_a_read_only_out_is_one_line_before_any_simulation(tmp_path, capsys, monkeypatch, no_simulation, command):
+    """A folder this process cannot write into. As root permission bits do not stop writes, so
+    there the probe's refusal is what the kernel would say (EACCES); otherwise chmod 0555."""
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    if os.geteuid() == 0:
+        real = nhsim.results.tempfile.mkstemp
+
+        def mkstemp(*args, dir=None, **kwargs):
+            if Path(dir).resolve() == locked.resolve():
+                raise PermissionError(13, "Permission denied")
+            return real(*args, dir=dir, **kwargs)
+
+        monkeypatch.setattr(nhsim.results.tempfile, "mkstemp", mkstemp)
+    else:
+        locked.chmod(0o555)
+    try:
+        assert main([*COMMANDS[command], "--out", str(locked / "out")]) == 2
+        line = one_line(capsys.readouterr().err)
+        assert "cannot write in" in line and "Permission denied" in line
+        assert list(locked.iterdir()) == []
+    finally:
+        locked.chmod(0o755)
+
+
+def test_a_run_folder_holding_other_files_is_refused_and_left_alone(tmp_path, capsys, no_simulation):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("{}")
+    (out / "my notes.txt").write_text("keep me")
+    assert main([*RUN, "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "my notes.txt" in line and "nhsim did not write" in line
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "my notes.txt"]
+
+
+def check_run_folder(out: Path) -> dict:
+    """The folder's metrics.json lists exactly the run files beside it, each with its size and hash."""
+    metrics = json.loads((out / "metrics.json").read_text())
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(["metrics.json", *metrics["files"]]), names
+    for name, entry in metrics["files"].items():
+        data = (out / name).read_bytes()
+        assert len(data) == entry["bytes"] and hashlib.sha256(data).hexdigest() == entry["sha256"], name
+    return metrics
+
+
+def test_a_new_run_replaces_the_folder_whole_and_removes_strays(tmp_path):
+    """A run with a video, then one without into the same folder: the second leaves no stale
+    video.mp4 from the first (a run folder is one run). Temporary names of killed runs (the
+    old layout's per-file ones inside, the hidden folders beside) are removed by the next run."""
+    out = tmp_path / "run"
+    filmed = nhsim_cli(*RUN, "--out", str(out), "--video", "--size", "160x120", "--fps", "5", "--workers", "1")
+    assert filmed.returncode == 0, filmed.stderr
+    assert set(check_run_folder(out)["files"]) == {"trajectory.npz", "plot.png", "video.mp4"}
+    for stray in (".video.k1ll3d.mp4", ".plot.png.k1ll3d.tmp", ".metrics.json.k1ll3d.tmp"):
+        (out / stray).write_bytes(b"partial")
+    (tmp_path / ".run.k1ll3d.tmp").mkdir()
+    (tmp_path / ".run.k1ll3d.tmp" / "trajectory.npz").write_bytes(b"partial")
+    plain = nhsim_cli(*RUN, "--set", "timing=smooth", "--out", str(out))
+    assert plain.returncode == 0, plain.stderr
+    metrics = check_run_folder(out)
+    assert set(metrics["files"]) == {"trajectory.npz", "plot.png"} and metrics["params"]["timing"] == "smooth"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    traj = np.load(out / "trajectory.npz")
+    assert traj["pose"][-1, :2].tolist() == metrics["final_pose"][:2]  # the arrays are this run's
+
+
+def test_trajectory_npz_is_the_same_bytes_for_the_same_run(tmp_path):
+    result = nhsim.run("ddr-flatness", plant="ideal", tf=1.0, duration=1.0)
+    a, b = result.save(tmp_path / "a"), result.save(tmp_path / "b")
+    assert (a / "trajectory.npz").read_bytes() == (b / "trajectory.npz").read_bytes()
+    loaded = np.load(a / "trajectory.npz")
+    assert sorted(loaded) == sorted(result.trajectory)
+    for key, value in result.trajectory.items():
+        np.testing.assert_array_equal(loaded[key], value)
+
+
+# -- sweeps -----------------------------------------------------------------------------------------
+
+
+def test_a_sweep_refused_on_its_input_leaves_no_folder(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main([*SWEEP, "--duration", "1e308", "--out", str(out)]) == 2
+    assert "GB" in one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("cut", ["mid-field", "mid-row"])
+def test_a_cut_results_csv_drops_the_cut_row_and_reruns_it(tmp_path, capfd, cut):
+    """results.csv cut inside the last row's last value (which used to be read as done, with a
+    wrong value), or with the row's last fields missing (which used to stop every resume with a
+    traceback): the row fails its checksum, a one-line notice names it, the resume runs it
+    again, and the file ends as an uninterrupted sweep's."""
+    out = tmp_path / "s"
+    args = [*SWEEP, "--plant", "ideal", "--out", str(out)]
+    assert main(args) == 0
+    whole = (out / "results.csv").read_bytes()
+    last = whole.rstrip(b"\n").rsplit(b"\n", 1)[1]
+    keep = len(whole) - 1 - (12 if cut == "mid-field" else len(last) // 2)
+    (out / "results.csv").write_bytes(whole[:keep])
+    capfd.readouterr()
+    assert sorted(read_rows(out / "results.csv")) == [0]
+    notice = capfd.readouterr().err.strip().splitlines()
+    assert len(notice) == 1 and "dropped 1" in notice[0] and "point 1" in notice[0], notice
+    assert main(args) == 0
+    captured = capfd.readouterr()
+    assert "dropped 1" in captured.err and "1 already done" in captured.out
+    assert (out / "results.csv").read_bytes() == whole
+
+
+def test_a_sweep_folder_of_the_previous_row_format_is_refused_with_what_to_do(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main([*SWEEP, "--plant", "ideal", "--out", str(out)]) == 0
+    meta = json.loads((out / "sweep.json").read_text())
+    (out / "sweep.json").write_text(json.dumps({**meta, "format": 2}))
+    capsys.readouterr()
+    assert main([*SWEEP, "--plant", "ideal", "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "format 2: rows without checksums" in line and "format 3" in line and "new --out" in line
+
+
+def test_a_resumed_sweep_removes_temporary_files_of_killed_writes(tmp_path):
+    out = tmp_path / "s"
+    args = [*SWEEP, "--plant", "ideal", "--out", str(out)]
+    assert main(args) == 0
+    strays = [".drift_vs_friction.png.k1ll3d.tmp", ".results.csv.k1ll3d.tmp", ".sweep.json.k1ll3d.tmp"]
+    for name in strays:
+        (out / name).write_bytes(b"partial")
+    assert main(args) == 0
+    assert sorted(p.name for p in out.iterdir()) == [".sweep.lock", "drift_vs_friction.png", "results.csv",
+                                                      "sweep.json"]
 
 
 # -- the size of the work ----------------------------------------------------------------------------
@@ -116,3 +286,21 @@ def test_a_sweep_row_reports_the_time_nhsim_run_reports():
         nhsim.run("ddr-flatness", friction=1e300, tf=1.0, settle=0.1)
     assert row["status"] == "failed" and row["error"] == str(raised.value)
     assert f"t={mujoco_failure_time(1e300):.4f} s" in row["error"]
+
+
+# -- progress ----------------------------------------------------------------------------------------
+
+
+def test_figures_and_validate_draw_a_tqdm_bar_on_request_and_nothing_otherwise(tmp_path, capsys, monkeypatch):
+    from nhsim import validate
+
+    assert main(["figures", "--only", "fig14_09", "--progress", "--out", str(tmp_path / "f")]) == 0
+    captured = capsys.readouterr()
+    assert "figures: 100%" in captured.err and "1/1 figures" in captured.err and "left" in captured.err
+    assert "figures/s" in captured.err and "wrote" in captured.out
+    monkeypatch.setattr(validate, "GROUPS", (lambda plant: validate._chain(),) * 3)
+    assert main(["validate", "--progress"]) == 0
+    err = capsys.readouterr().err
+    assert "validate (ideal)" in err and "3/3 groups" in err and "groups/s" in err and "left" in err
+    assert main(["validate"]) == 0  # stderr is not a terminal here: no bar
+    assert capsys.readouterr().err == ""

@@ -168,6 +168,9 @@ def test_video_leaves_metrics_and_trajectory_bit_identical(tmp_path):
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
     ma, mb = (json.loads((tmp_path / n / "metrics.json").read_text()) for n in ("plain", "filmed"))
+    # "files" lists the folder's files: the filmed one has video.mp4 besides the same other two.
+    files_a, files_b = ma.pop("files"), mb.pop("files")
+    assert files_b.pop("video.mp4")["bytes"] > 0 and files_a == files_b  # same bytes, same hashes
     assert {k: v for k, v in ma.items() if k not in WALL_CLOCK} == {k: v for k, v in mb.items() if k not in WALL_CLOCK}
     assert len(decode(tmp_path / "filmed/video.mp4")[0]) == 21  # 4 s at 5 fps
 
