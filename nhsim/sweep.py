@@ -12,13 +12,15 @@ enter it), and every row carries the metrics of ``nhsim run`` for the same param
 Output folder::
 
     DIR/results.csv          one row per grid point: point, status, error, the swept
-                             parameters, every metric of metrics.json (lists flattened)
+                             parameters, every metric of metrics.json (lists flattened),
+                             and last row_crc32, the checksum of the row's other fields
     DIR/sweep.json           the grid and its hash, base parameters, versions, timing
     DIR/drift_vs_friction.png  drift, slip and goal error against friction
 
 Rows are written (whole file, atomically) as each batch finishes, so an interrupted sweep
 loses at most the batches in flight; running the same sweep into the same folder again runs
-only the missing points. A folder holding another grid is refused.
+only the missing points, and those whose row is cut short or damaged (it fails its checksum).
+A folder holding another grid, or rows of another format, is refused.
 
 Beyond one machine, ``executor="ray"`` sends batches to a Ray cluster (``pip install
 'nhsim[ray]'`` on the driver and on every node, with the same nhsim and mujoco versions)::
@@ -554,7 +556,7 @@ def read_rows(path: Path, *, notice: Callable[[str], None] | None = None) -> dic
         def notice(message: str) -> None:
             print(f"nhsim: {message}", file=sys.stderr)
 
-    with open(path, newline="") as f:
+    with open(path, newline="", errors="replace") as f:  # a character cut in two fails its row's checksum
         text = f.read()
     lines = list(csv.reader(io.StringIO(text)))
     rows, bad = {}, []

@@ -139,6 +139,7 @@ def test_a_new_run_replaces_the_folder_whole_and_removes_strays(tmp_path):
 
 
 def test_trajectory_npz_is_the_same_bytes_for_the_same_run(tmp_path):
+    """So metrics.json's SHA-256 of it is the same too (numpy writes fixed zip timestamps)."""
     result = nhsim.run("ddr-flatness", plant="ideal", tf=1.0, duration=1.0)
     a, b = result.save(tmp_path / "a"), result.save(tmp_path / "b")
     assert (a / "trajectory.npz").read_bytes() == (b / "trajectory.npz").read_bytes()
@@ -146,6 +147,18 @@ def test_trajectory_npz_is_the_same_bytes_for_the_same_run(tmp_path):
     assert sorted(loaded) == sorted(result.trajectory)
     for key, value in result.trajectory.items():
         np.testing.assert_array_equal(loaded[key], value)
+
+
+def test_a_save_without_an_atomic_exchange_still_replaces_the_run_whole(tmp_path, monkeypatch):
+    """Where renameat2(RENAME_EXCHANGE) is missing (not Linux, some file systems), the old run is
+    renamed aside and the new one into place: the same folder, no leftovers."""
+    monkeypatch.setattr(nhsim.results, "_exchange", lambda a, b: False)
+    out = tmp_path / "run"
+    for tf in (1.0, 1.5):
+        nhsim.run("ddr-flatness", plant="ideal", tf=tf, duration=1.5).save(out, plot=False)
+        metrics = check_run_folder(out)
+        assert metrics["params"]["tf"] == tf and set(metrics["files"]) == {"trajectory.npz"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 # -- sweeps -----------------------------------------------------------------------------------------
