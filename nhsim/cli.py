@@ -98,6 +98,7 @@ def own_robot(args):
 
 def _cmd_run(args) -> int:
     import nhsim
+    from nhsim.results import check_run_folder
     from nhsim.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
@@ -108,10 +109,11 @@ def _cmd_run(args) -> int:
 
         check_options(**video)
         check_backend()
+    out = Path(args.out) if args.out else Path("renders") / args.scenario
+    check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
                        damping=args.damping, duration=args.duration, **params)
-    out = Path(args.out) if args.out else Path("renders") / args.scenario
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
@@ -153,12 +155,32 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+# Options whose value may start with "-" (a negative size, refused with its own message, not
+# argparse's "expected one argument"): "--size -640x480" is read as "--size=-640x480".
+_DASH_VALUES = ("--size",)
+
+
+def _join_dash_values(argv: list[str]) -> list[str]:
+    out, args = [], list(argv)
+    i = 0
+    while i < len(args):
+        if args[i] in _DASH_VALUES and i + 1 < len(args) and args[i + 1].startswith("-") \
+                and not args[i + 1].startswith("--") and len(args[i + 1]) > 1 and args[i + 1] != "-h":
+            out.append(f"{args[i]}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(args[i])
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    from nhsim.errors import SimulationError
+    from nhsim.errors import SimulationError, quiet_simulation
 
     try:
-        args = _parser().parse_args(argv)
-        return args.func(args)
+        args = _parser().parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv))
+        with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
+            return args.func(args)
     except (_Usage, ValueError) as e:
         print(f"nhsim: error: {e}", file=sys.stderr)
         return EXIT_USAGE

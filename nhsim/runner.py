@@ -10,7 +10,7 @@ import numpy as np
 from controllers.base import Planner
 from nhsim.edits import ModelEdits
 from nhsim.kinematics import to_chained
-from nhsim.loop import check_duration, planner_period, simulate_against_ideal
+from nhsim.loop import check_duration, check_run_work, planner_period, simulate_against_ideal
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
@@ -62,6 +62,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       ValueError: unknown scenario, robot, plant or parameter, a bad value.
       SimulationError: the simulation diverged.
     """
+    check_run_work(scenario, duration=duration, batch=batch, params=params)
     own = robot if isinstance(robot, Robot) else None
     kind = own.name if own is not None else robot
     if isinstance(scenario, Planner):

@@ -12,13 +12,15 @@ enter it), and every row carries the metrics of ``nhsim run`` for the same param
 Output folder::
 
     DIR/results.csv          one row per grid point: point, status, error, the swept
-                             parameters, every metric of metrics.json (lists flattened)
+                             parameters, every metric of metrics.json (lists flattened),
+                             and last row_crc32, the checksum of the row's other fields
     DIR/sweep.json           the grid and its hash, base parameters, versions, timing
     DIR/drift_vs_friction.png  drift, slip and goal error against friction
 
 Rows are written (whole file, atomically) as each batch finishes, so an interrupted sweep
 loses at most the batches in flight; running the same sweep into the same folder again runs
-only the missing points. A folder holding another grid is refused.
+only the missing points, and those whose row is cut short or damaged (it fails its checksum).
+A folder holding another grid, or rows of another format, is refused.
 
 Beyond one machine, ``executor="ray"`` sends batches to a Ray cluster (``pip install
 'nhsim[ray]'`` on the driver and on every node, with the same nhsim and mujoco versions)::
@@ -45,6 +47,7 @@ import math
 import os
 import sys
 import time
+import zlib
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -52,14 +55,15 @@ import mujoco
 import numpy as np
 
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
-from nhsim.loop import first_robot, planner_period, simulate
-
+from nhsim.errors import quiet_simulation
+from nhsim.loop import check_work, first_robot, planner_period, simulate
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
-from nhsim.results import atomic_write, write_json
+from nhsim.progress import Bar
+from nhsim.results import atomic_write, check_writable, remove_strays, write_json
 from nhsim.robots import describe
-from nhsim.runner import run_result
+from nhsim.runner import run, run_result
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
@@ -74,7 +78,16 @@ TORQUE_ONLY = ("inner", "kp_w", "ki_w", "kd_w", "k_fl")
 NOT_IN_ROWS = ("params", "versions", "wall_time_s", "realtime_factor")
 LEADING = ("point", "status", "error")
 RESULTS, META = "results.csv", "sweep.json"
-FORMAT = 2  # 2: rows record mass_kg, chassis_mass_kg and wheel_damping_nms
+# 2: rows record mass_kg, chassis_mass_kg and wheel_damping_nms; 3: each row ends with its checksum.
+FORMAT = 3
+FORMATS = {1: "rows without the model parameters", 2: "rows without checksums",
+           3: "rows with the model parameters and a checksum"}
+CHECKSUM = "row_crc32"  # last column: crc32 of the row's other fields as written (a row cut short fails it)
+# Each row stays in memory and results.csv is rewritten after every batch: a sweep this large
+# is already a day of physics on one machine.
+MAX_POINTS = 100_000
+# Temporary files of killed writes in a sweep folder, removed when the sweep resumes.
+STRAYS = (f".{RESULTS}.*.tmp", f".{META}.*.tmp", ".drift_vs_*.png.*.tmp")
 
 
 # -- the grid ---------------------------------------------------------------------------------
@@ -112,8 +125,11 @@ def _numbers(name: str, text: str, check: Callable[[float], Any]) -> list:
             raise ValueError(f"--param {name}: START:STOP:COUNT must be numbers, got {text!r}") from None
         if not (math.isfinite(start) and math.isfinite(stop)):
             raise ValueError(f"--param {name}: START and STOP must be finite, got {text!r}")
-        if count != int(count) or count < 1:
+        if not math.isfinite(count) or count != int(count) or count < 1:
             raise ValueError(f"--param {name}: COUNT must be a whole number >= 1, got {parts[2]!r}")
+        if count > MAX_POINTS:
+            raise ValueError(f"--param {name}: COUNT {parts[2]} is more points than a sweep holds "
+                             f"({MAX_POINTS:,}: every row stays in memory); sweep a coarser grid")
         return [check(float(v)) for v in np.linspace(start, stop, int(count))]
     return [check(v) for v in text.split(",")]
 
@@ -223,6 +239,10 @@ class Grid:
                                               math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration must be a positive number of seconds, got {self.duration!r}")
         model_axes = [a.name for a in self.axes if a.model]
+        if self.size > MAX_POINTS:
+            shape = " x ".join(f"{len(a.values)} {a.name}" for a in self.axes)
+            raise ValueError(f"the grid has {self.size:,} points ({shape}), more than a sweep holds "
+                             f"({MAX_POINTS:,}: every row stays in memory); sweep a coarser grid")
         resolve(spec.all_params, dict(self.fixed), scenario=spec.name)
         if self.robot is not None:
             if spec.robot != "ddr":
@@ -270,6 +290,37 @@ class Grid:
 
 
 # -- running batches of points -----------------------------------------------------------------
+
+
+def check_grid_work(grid: Grid, *, batch: int) -> None:
+    """Refuses, before anything is written, a sweep whose batches would not fit in memory.
+
+    Each batch holds the samples of up to ``batch`` robots (one for robots with their own
+    runner) over its points' duration: :func:`nhsim.loop.check_work` for the longest run of the
+    grid. Durations and planner rates depend only on the scenario parameters, so each of their
+    combinations is checked once.
+
+    Raises:
+      ValueError: one line with the figures (see :func:`nhsim.loop.check_work`).
+    """
+    spec = get_scenario(grid.scenario)
+    robots = 1 if spec.runner is not None else min(batch, grid.size)
+    dt = float(load_model(spec.robot).opt.timestep)
+    scenario_axes = [a for a in grid.axes if not a.model]
+    worst = None
+    for combo in itertools.product(*(a.values for a in scenario_axes)):
+        given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
+        values = resolve(spec.all_params, given, scenario=spec.name)
+        duration = spec.duration(values) if grid.duration is None else float(grid.duration)
+        steps = 1.0 / (values["planner_rate"] * dt)
+        if not math.isfinite(steps):
+            raise ValueError(f"planner_rate must be a sampling rate a float can invert (Hz), "
+                             f"got {values['planner_rate']:g}")
+        period = max(1, round(steps)) * dt
+        if worst is None or duration / period > worst[0] / worst[1]:
+            worst = (duration, period)
+    check_work(duration=worst[0], period=worst[1], robots=robots,
+               what=f"{grid.scenario} sweep" + (f" (batches of {robots})" if robots > 1 else ""))
 
 
 def _group_key(grid: Grid, index: int) -> str:
@@ -404,7 +455,11 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
       (rows, timing): one row per point (failed points carry the reason), and
       {"sim_steps", "physics_s", "ideal_s"}.
     """
-    points = list(points)
+    with quiet_simulation():
+        return _run_points(grid, list(points), nthread=nthread, ideal=ideal, on_progress=on_progress)
+
+
+def _run_points(grid: Grid, points: list[int], *, nthread: int, ideal, on_progress):
     s = _setup(grid, points[0])
     timing = {"sim_steps": 0, "physics_s": 0.0, "ideal_s": 0.0}
     if ideal is None:
@@ -443,11 +498,29 @@ def run_points(grid: Grid, points: Sequence[int], *, nthread: int = 0,
     rows = []
     for k, i in enumerate(points):
         if plant.failures[k] is not None:
-            rows.append(_row(grid, i, error=plant.failures[k]))
+            rows.append(_row(grid, i, error=_single_failure(grid, i, plant.failures[k])))
             continue
         one = {name: (v if name == "t" else v[:, k]) for name, v in traj.items()}
         rows.append(_row(grid, i, metrics=_metrics(s, "mujoco", one, ideal, plant.backend.sim.get_model(k))))
     return rows, timing
+
+
+def _single_failure(grid: Grid, index: int, reason: str) -> str:
+    """The reason ``nhsim.run`` gives for a point that failed in a batch.
+
+    MuJoCo resets a diverging simulation, so the time of the failing step is only in its
+    warning message, and a batch's threads deliver those messages without saying which
+    simulation raised them. The point is run again on its own (same arithmetic, so it fails at
+    the same step, and the run stops there) to give the row ``nhsim run``'s message; the
+    batch's ``reason`` is kept if that run does not fail.
+    """
+    values, model_values = grid.values(index)
+    robot = None if grid.robot is None else base_robot(grid)
+    try:
+        run(grid.scenario, robot=robot, plant=grid.plant, duration=grid.duration, **model_values, **values)
+    except SimulationError as e:
+        return str(e)
+    return reason
 
 
 # -- results.csv --------------------------------------------------------------------------------
@@ -478,11 +551,48 @@ def _parse(text: str) -> Any:
     return text
 
 
-def read_rows(path: Path) -> dict[int, dict[str, Any]]:
-    """Rows of a results.csv by point index (typed: numbers parsed, empty cells None)."""
-    with open(path, newline="") as f:
-        rows = [{k: _parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    return {int(r["point"]): r for r in rows}
+def _checksum(fields: Sequence[str]) -> str:
+    return f"{zlib.crc32(chr(31).join(fields).encode()):08x}"
+
+
+def read_rows(path: Path, *, notice: Callable[[str], None] | None = None) -> dict[int, dict[str, Any]]:
+    """Rows of a results.csv by point index (typed: numbers parsed, empty cells None).
+
+    A row is kept only if it is whole: as many fields as the header, its last field
+    (:data:`CHECKSUM`) the crc32 of the others as written, and a point index. Others (a file cut
+    mid-row, a line edited by hand) are dropped, and ``notice`` is told once which points were
+    dropped, so that a resumed sweep runs them again.
+
+    Args:
+      path: The results.csv.
+      notice: Called with a one-line message when rows are dropped (default: printed on stderr).
+    """
+    if notice is None:
+        def notice(message: str) -> None:
+            print(f"nhsim: {message}", file=sys.stderr)
+
+    with open(path, newline="", errors="replace") as f:  # a character cut in two fails its row's checksum
+        text = f.read()
+    lines = list(csv.reader(io.StringIO(text)))
+    rows, bad = {}, []
+    header = lines[0] if lines else []
+    if not header or header[-1] != CHECKSUM or header[:len(LEADING)] != list(LEADING):
+        if text.strip():
+            notice(f"{path}: the header is cut short or not nhsim's; all {max(0, len(lines) - 1)} rows will be run again")
+        return {}
+    for number, fields in enumerate(lines[1:], start=2):
+        ok = len(fields) == len(header) and fields[-1] == _checksum(fields[:-1])
+        if ok:
+            row = {k: _parse(v) for k, v in zip(header[:-1], fields[:-1])}
+            if isinstance(row["point"], int):
+                rows[row["point"]] = row
+                continue
+        bad.append(f"point {fields[0]}" if fields and fields[0].isdigit() else f"line {number}")
+    if bad:
+        shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        notice(f"{path}: dropped {len(bad)} incomplete or damaged row{'s' if len(bad) > 1 else ''} ({shown}); "
+               f"{'they' if len(bad) > 1 else 'it'} will be run again")
+    return rows
 
 
 def _columns(rows: dict[int, dict[str, Any]]) -> list[str]:
@@ -496,10 +606,11 @@ def _columns(rows: dict[int, dict[str, Any]]) -> list[str]:
 def _write_rows(path: Path, rows: dict[int, dict[str, Any]]) -> None:
     columns = _columns(rows)
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([*columns, CHECKSUM])
     for i in sorted(rows):
-        writer.writerow({k: _format(rows[i].get(k)) for k in columns})
+        fields = [_format(rows[i].get(k)) for k in columns]
+        writer.writerow([*fields, _checksum(fields)])
     with atomic_write(path, "w") as f:
         f.write(buffer.getvalue())
 
@@ -534,7 +645,12 @@ class _Folder:
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"--out {self.out} is a file, not a folder")
         if self.meta_path.exists():
-            self.previous = self._check(json.loads(self.meta_path.read_text()))
+            try:
+                meta = json.loads(self.meta_path.read_text())
+            except (ValueError, UnicodeDecodeError) as e:
+                raise ValueError(f"{self.meta_path} is damaged ({type(e).__name__}: {str(e).splitlines()[0]}); "
+                                 "use another --out") from None
+            self.previous = self._check(meta)
             if self.rows_path.exists():
                 self.rows = {i: r for i, r in read_rows(self.rows_path).items() if 0 <= i < grid.size}
         elif self.rows_path.exists():
@@ -543,8 +659,11 @@ class _Folder:
     def _check(self, meta: dict[str, Any]) -> dict[str, Any]:
         grid, robot = self.grid, get_scenario(self.grid.scenario).robot
         if meta.get("format") != FORMAT:
-            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {meta.get('format')}, "
-                             f"this is {FORMAT}): its rows would not match; use another --out")
+            old = meta.get("format")
+            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {old}: "
+                             f"{FORMATS.get(old, 'unknown to this nhsim')}; this one writes format {FORMAT}: "
+                             f"{FORMATS[FORMAT]}), so its rows cannot be resumed: give a new --out to run the "
+                             f"sweep afresh, or resume it with the nhsim that wrote it")
         if meta.get("grid_hash") != grid.digest():
             old = meta.get("grid", {})
             axes = ", ".join(f"{a['name']}[{len(a['values'])}]" for a in old.get("axes", []))
@@ -559,6 +678,7 @@ class _Folder:
 
     @contextlib.contextmanager
     def locked(self):
+        """Creates the folder and holds its lock; removes temporary files of killed writes there."""
         import fcntl
 
         self.out.mkdir(parents=True, exist_ok=True)
@@ -567,6 +687,7 @@ class _Folder:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise ValueError(f"{self.out} is being written by another nhsim sweep; wait for it or use another --out") from None
+            remove_strays(self.out, STRAYS)
             yield
 
     def add(self, rows: Iterable[dict[str, Any]]) -> None:
@@ -604,7 +725,7 @@ class _Folder:
 
 
 class Progress:
-    """A one-line progress bar on a terminal: points done, rate, time left.
+    """The sweep's progress bar (:class:`nhsim.progress.Bar`): points done, rate, time left.
 
     Args:
       total: Points to run in this invocation.
@@ -613,31 +734,14 @@ class Progress:
     """
 
     def __init__(self, total: int, *, stream=None, enabled: bool | None = None, label: str = "sweep"):
-        self.total, self.stream, self.label = total, stream or sys.stderr, label
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.start, self.done, self.last = time.perf_counter(), 0.0, 0.0
+        self.bar = Bar(total, desc=label, unit="points", enabled=enabled, stream=stream)
 
-    def update(self, done: float, *, force: bool = False) -> None:
-        self.done = done
-        now = time.perf_counter()
-        if not self.enabled or (not force and now - self.last < 0.1):
-            return
-        self.last = now
-        elapsed = now - self.start
-        rate = done / elapsed if elapsed > 0 else 0.0
-        left = (self.total - done) / rate if rate > 0 else math.nan
-        width = 24
-        fill = int(round(width * done / self.total)) if self.total else width
-        eta = "--:--" if math.isnan(left) else f"{int(left) // 60}:{int(left) % 60:02d}"
-        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {int(done)}/{self.total} points"
-                          f"  {rate:.2f} points/s  {eta} left ")
-        self.stream.flush()
+    def update(self, done: float) -> None:
+        """Sets the points done (fractions while a batch runs)."""
+        self.bar.set(done)
 
     def close(self) -> None:
-        if self.enabled:
-            self.update(self.done, force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+        self.bar.close()
 
 
 # -- executors ---------------------------------------------------------------------------------
@@ -763,7 +867,8 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
         raise ValueError("--address is for --executor ray")
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
-    folder = None if out is None else _Folder(Path(out), grid)
+    check_grid_work(grid, batch=batch)
+    folder = None if out is None else _Folder(check_writable(out), grid)
     with contextlib.ExitStack() as stack:
         if executor == "ray":
             stack.enter_context(_ray_session(address))
