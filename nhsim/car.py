@@ -125,7 +125,7 @@ def _spin_inertia(model: mujoco.MjModel) -> float:
     return float(axis @ body_inertia(model.body(REAR_WHEELS[0])) @ axis)
 
 
-# --- runner --------------------------------------------------------------------------------------
+# --- metrics and trajectory ---------------------------------------------------------------------
 
 def car_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], params: CarParams, *,
                 goal: np.ndarray | None, reference: np.ndarray | None) -> dict:

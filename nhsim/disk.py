@@ -130,7 +130,7 @@ def disk_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], para
     return out
 
 
-# --- the runner ------------------------------------------------------------------------------
+# --- the run ------------------------------------------------------------------------------------
 
 def start_configuration(values: dict[str, Any], r: float) -> np.ndarray:
     """(4,) (x, y, theta, s) from the ``start`` pose and the ``phi0`` wheel angle of a scenario."""

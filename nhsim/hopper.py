@@ -1,4 +1,4 @@
-"""The hopper in flight: parameters, the runner, metrics and plot.
+"""The hopper in flight: parameters, the gait, metrics and plot.
 
 The hopper's description under the one stack is :class:`nhsim.robots.hopper.Hopper`; both plants
 are the one stack's (:mod:`nhsim.plants`). The gait (:class:`controllers.hopper_gait.ShapeLoop`)
@@ -222,7 +222,7 @@ def hopper_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], *,
     }
 
 
-# --- the runner ------------------------------------------------------------------------------
+# --- the run ------------------------------------------------------------------------------------
 
 def gait_from(values: dict[str, Any], params: HopperParams) -> ShapeLoop:
     """The gait of a hopper scenario: the loop that turns the body by ``rotation``.

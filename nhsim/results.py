@@ -291,7 +291,7 @@ class RunResult:
       metrics: The contents of metrics.json.
       trajectory: The arrays of trajectory.npz, each (N, ...).
       plotter: Draws plot.png: (result, binary file object) -> None; None for the DDR's
-        :func:`nhsim.plot.plot_run`. Each robot's runner sets its own.
+        :func:`nhsim.plot.plot_run`. Each robot's description names its own.
     """
 
     metrics: dict[str, Any]

@@ -295,8 +295,8 @@ class Grid:
 def check_grid_work(grid: Grid, *, batch: int) -> None:
     """Refuses, before anything is written, a sweep whose batches would not fit in memory.
 
-    Each batch holds the samples of up to ``batch`` robots (one for robots with their own
-    runner) over its points' duration: :func:`nhsim.loop.check_work` for the longest run of the
+    Each batch holds the samples of up to ``batch`` robots over its points' duration:
+    :func:`nhsim.loop.check_work` for the longest run of the
     grid. Durations and planner rates depend only on the scenario parameters, so each of their
     combinations is checked once.
 
@@ -304,8 +304,8 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
       ValueError: one line with the figures (see :func:`nhsim.loop.check_work`).
     """
     spec = get_scenario(grid.scenario)
-    robots = 1 if spec.runner is not None else min(batch, grid.size)
-    dt = float(load_model(spec.robot).opt.timestep)
+    robots = min(batch, grid.size)
+    dt = float(base_robot(grid).model.opt.timestep)
     scenario_axes = [a for a in grid.axes if not a.model]
     worst = None
     for combo in itertools.product(*(a.values for a in scenario_axes)):
