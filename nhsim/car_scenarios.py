@@ -45,7 +45,7 @@ _SETTLE = Param("settle", 1.0, "s", "time simulated after the plan ends", minimu
 
 @functools.cache
 def _model_wheelbase() -> float:
-    from nhsim.car import car_params
+    from nhsim.robots.car import car_params
     from nhsim.models import load_model
 
     return car_params(load_model("car")).L

@@ -3,7 +3,7 @@
 ``hopper-reorient`` runs N loops of an ellipse in the shape plane (psi, ell) (:class:`controllers.
 hopper_gait.ShapeLoop`), with the swing chosen so that the zero-momentum constraint turns the body
 by ``rotation``; it reports the net rotation on physics against the ideal plant, the loop integral
-and the constraint along the path taken, and the momentum residual (:func:`nhsim.hopper.hopper_metrics`).
+and the constraint along the path taken, and the momentum residual (:func:`nhsim.robots.hopper.hopper_metrics`).
 The book gives no numbers for this example; the defaults are a 10 kg body with a 1 kg foot.
 """
 
@@ -20,7 +20,7 @@ __all__ = ["HOPPER_SCENARIOS"]
 def _gait(values):
     """The gait, sized on the run's model (``values["hopper"]``, from the hopper's description), else
     on the shipped one."""
-    from nhsim.hopper import gait_from, hopper_params
+    from nhsim.robots.hopper import gait_from, hopper_params
 
     if "hopper" in values:
         return gait_from(values, values["hopper"])

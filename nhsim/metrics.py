@@ -8,9 +8,8 @@ import mujoco
 import numpy as np
 
 from nhsim import kinematics as kin
-from nhsim.robot import CHASSIS, DDRParams, ddr_params
 
-__all__ = ["drift_metrics", "run_header", "run_timing", "ddr_model_values", "rms", "max_abs", "GRAVITY"]
+__all__ = ["drift_metrics", "run_header", "run_timing", "rms", "max_abs", "GRAVITY"]
 
 GRAVITY = 9.81  # m/s^2
 
@@ -23,19 +22,6 @@ def rms(x: np.ndarray) -> float:
 def max_abs(x: np.ndarray) -> float:
     """Largest |entry|; 0 for an empty array."""
     return float(np.abs(x).max()) if np.size(x) else 0.0
-
-
-def ddr_model_values(model: mujoco.MjModel) -> dict[str, float]:
-    """The DDR model parameters a sweep can vary (besides friction), as compiled in ``model``.
-
-    Returns:
-      {"mass_kg": total mass m of Eq. 14.31 (chassis and wheels), "chassis_mass_kg": the chassis
-      mass (what ``--mass`` / ``mass=`` sets), "wheel_damping_nms": each wheel joint's viscous
-      damping c (N m s/rad)}.
-    """
-    params = ddr_params(model)
-    return {"mass_kg": params.m, "chassis_mass_kg": float(model.body(CHASSIS).mass[0]),
-            "wheel_damping_nms": params.damping}
 
 
 def run_header(scenario: Any, values: dict[str, Any], *, plant: str, friction: float | None, t: np.ndarray,
@@ -80,14 +66,14 @@ def run_timing(*, plant: str, duration: float, wall: float) -> dict[str, Any]:
             "versions": {"mujoco": mujoco.__version__}}
 
 
-def drift_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], params: DDRParams, *,
+def drift_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], params, *,
                   goal: np.ndarray | None, reference: np.ndarray | None) -> dict:
     """Metrics of one robot's run (arrays (N, ...), no batch axis).
 
     Args:
       traj: The run's recorded arrays (physics or ideal).
       ideal: The same scenario on the ideal plant, sampled at the same times.
-      params: Robot parameters (r, b for odometry).
+      params: The axle's parameters (r, b for odometry: a DDR's, or the car's rear axle).
       goal: (3,) goal pose or None.
       reference: (N, 3) reference poses or None.
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from nhsim.robot import DDRParams
+from nhsim.robots.ddr import DDRParams
 
 __all__ = ["DDRDescription", "derive", "load"]
 
@@ -140,7 +140,7 @@ class DDRDescription:
     actuator_ctrlrange: tuple[tuple[float, float], ...]
 
     def params(self) -> DDRParams:
-        """The :class:`nhsim.robot.DDRParams` of this robot: r and b as derived, the means of the
+        """The :class:`nhsim.robots.ddr.DDRParams` of this robot: r and b as derived, the means of the
         two wheels' spin inertia and damping, and the smaller of their torque limits."""
         return DDRParams(r=self.r, b=self.b, m=self.m, J=self.J,
                          wheel_spin_inertia=0.5 * (self.wheel_spin_inertia[0] + self.wheel_spin_inertia[1]),

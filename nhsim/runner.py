@@ -9,7 +9,6 @@ import numpy as np
 
 from controllers.base import Planner
 from nhsim.edits import ModelEdits
-from nhsim.kinematics import to_chained
 from nhsim.loop import check_duration, check_run_work, planner_period, simulate_against_ideal
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
@@ -20,7 +19,7 @@ from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "run_result", "PLANTS", "CORE_KEYS", "core_trajectory", "ddr_trajectory", "ddr_named"]
+__all__ = ["run", "run_result", "PLANTS", "CORE_KEYS", "core_trajectory"]
 
 PLANTS = ("mujoco", "ideal")
 
@@ -153,33 +152,3 @@ def core_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray]
     return {"t": one["t"], "q": one["q"], "q_ideal": one_ideal["q"], "u": one["u"], "u_cmd": one["u_cmd"],
             "u_cmd_ideal": one_ideal["u_cmd"], "joint_rate": one["joint_rate"], "joint_rate_cmd": one["joint_rate_cmd"],
             "torque": one["torque"], "qpos": one["qpos"], "qpos_ideal": one_ideal["qpos"]}
-
-
-def ddr_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """A DDR run's arrays under the DDR's names: pose, velocity, wheel_speed, wheel_speed_cmd."""
-    names = {"q": "pose", "u": "velocity", "joint_rate": "wheel_speed", "joint_rate_cmd": "wheel_speed_cmd"}
-    return {names.get(k, k): v for k, v in traj.items()}
-
-
-def ddr_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray], *, reference: np.ndarray | None,
-                   chained: bool) -> dict[str, np.ndarray]:
-    """The arrays of a DDR run's trajectory.npz, from robot 0's samples on its plant and on the ideal one.
-
-    Args:
-      one: The run's arrays (N, ...) (:func:`nhsim.loop.first_robot`).
-      one_ideal: The ideal plant's, at the same times.
-      reference: (N, 3) reference poses of a tracking planner, or None.
-      chained: Add the (2,3) chained coordinates z and z_ideal (N, 3).
-    """
-    trajectory = {
-        "t": one["t"], "pose": one["pose"], "pose_ideal": one_ideal["pose"], "u_cmd": one["u_cmd"],
-        "u_cmd_ideal": one_ideal["u_cmd"], "velocity": one["velocity"],
-        "wheel_speed": one["wheel_speed"], "wheel_speed_cmd": one["wheel_speed_cmd"],
-        "wheel_angle": one["wheel_angle"], "torque": one["torque"], "lateral_slip": one["lateral_slip"],
-        "wheel_slip": one["wheel_slip"], "qpos": one["qpos"], "qpos_ideal": one_ideal["qpos"],
-    }
-    if reference is not None:
-        trajectory["reference"] = reference
-    if chained:
-        trajectory["z"], trajectory["z_ideal"] = to_chained(one["pose"]), to_chained(one_ideal["pose"])
-    return trajectory

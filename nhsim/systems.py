@@ -135,7 +135,7 @@ def ddr_wheels(*, r: float | None = None, b: float | None = None) -> DriftlessSy
     """
     if r is None or b is None:
         from nhsim.models import load_model
-        from nhsim.robot import ddr_params
+        from nhsim.robots.ddr import ddr_params
 
         p = ddr_params(load_model("ddr"))
         r = p.r if r is None else r

@@ -17,7 +17,7 @@ from controllers.chained import integrate_chain
 from controllers.sinusoids import steer_chain
 from nhsim import kinematics as kin
 from nhsim import kinematics_car as kc
-from nhsim.car import car_named, car_params
+from nhsim.robots.car import car_named, car_params
 from nhsim.loop import simulate
 from nhsim.plants import MujocoPlant
 from nhsim.robots import Views, describe

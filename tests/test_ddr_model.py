@@ -9,7 +9,7 @@ from controllers.base import Planner
 from nhsim import kinematics as kin
 from nhsim.models import ROBOTS
 from nhsim.plants import MujocoPlant
-from nhsim.robot import ddr_params
+from nhsim.robots.ddr import ddr_params
 from nhsim.robots import Views, describe
 
 

@@ -14,7 +14,7 @@ from controllers import GtBLinearizing, JointRatePID
 from nhsim import kinematics as kin
 from nhsim import kinematics_disk as kd
 from nhsim.cli import main
-from nhsim.disk import disk_params
+from nhsim.robots.disk import disk_params
 from nhsim.plants import MujocoPlant
 from nhsim.robots import RobotState, describe
 from nhsim.disk_scenarios import DISK_RADIUS, FEASIBLE_TIMING

@@ -13,7 +13,7 @@ from controllers.linearizing import GtBLinearizing
 from controllers.reference_pd import ReferencePD
 from nhsim import kinematics_hopper as kh
 from nhsim.cli import main
-from nhsim.hopper import hopper_params, make_hopper_layer, step_rotation
+from nhsim.robots.hopper import hopper_params, make_hopper_layer, step_rotation
 from nhsim.loop import simulate
 from nhsim.params import resolve
 from nhsim.plants import IdealPlant, MujocoPlant
@@ -339,7 +339,7 @@ SHORT = dict(cycles=1, T=0.5, rotation=0.1, settle=0.1)
 
 
 def short_gait():
-    from nhsim.hopper import gait_from
+    from nhsim.robots.hopper import gait_from
 
     return gait_from(values(**SHORT), P)
 

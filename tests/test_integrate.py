@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from nhsim.car import car_params
+from nhsim.robots.car import car_params
 from nhsim.robots import describe
 from nhsim.errors import SimulationError
 from nhsim.integrate import DenseIntegrator

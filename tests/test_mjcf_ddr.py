@@ -12,7 +12,7 @@ import pytest
 
 from nhsim import mjcf_ddr
 from nhsim.models import scene_path
-from nhsim.robot import DDRParams, ddr_params
+from nhsim.robots.ddr import DDRParams, ddr_params
 
 MODELS = Path(__file__).parent / "models"
 TENDON = MODELS / "tendon_ddr.xml"

@@ -1,4 +1,6 @@
-"""The differential drive robot (Eq. 14.31): its description under the one stack.
+"""The differential drive robot (Eq. 14.31) in one place: its parameters, its description under the
+one stack, its run's trajectory, and a user's DDR read from their MJCF
+(:meth:`DifferentialDrive.from_mjcf`).
 
 Configuration q = [x, y, theta] of the axle midpoint, inputs u = [v, omega], torque channels the
 two wheel motors [right, left], which a rate loop drives at the no-slip wheel speeds
@@ -14,10 +16,110 @@ import mujoco
 import numpy as np
 
 from nhsim import kinematics as kin
-from nhsim.robot import CHASSIS, MOTORS, ROOT, WHEEL_JOINTS, DDRParams, ddr_params
+from nhsim.inertia import body_inertia, quat_to_mat
+from nhsim.kinematics import to_chained
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
 
-__all__ = ["DifferentialDrive", "DDRLayout", "remainder_2pi"]
+__all__ = ["DifferentialDrive", "DDRLayout", "DDRParams", "ddr_params", "ddr_model_values", "ddr_named",
+           "ddr_trajectory", "remainder_2pi"]
+
+# Element names of the DDR model (models/ddr/ddr.xml).
+CHASSIS = "chassis"
+ROOT = "root"
+WHEEL_JOINTS = ("right_wheel", "left_wheel")  # order [right, left], as in Eq. 14.31
+MOTORS = ("right_motor", "left_motor")
+
+
+@dataclasses.dataclass(frozen=True)
+class DDRParams:
+    """Physical parameters of a DDR, read from the compiled model.
+
+    Attributes:
+      r: Wheel radius (m).
+      b: Half the track, axle midpoint to wheel centre (m).
+      m: Total mass (kg).
+      J: Yaw inertia about the vertical through the axle midpoint (kg m^2).
+      wheel_spin_inertia: Each wheel's inertia about its axle (kg m^2).
+      damping: Viscous damping c of each wheel joint (N m s/rad).
+      torque_limit: Actuator torque limit (N m), symmetric.
+    """
+
+    r: float
+    b: float
+    m: float
+    J: float
+    wheel_spin_inertia: float
+    damping: float
+    torque_limit: float
+
+
+def ddr_params(model: mujoco.MjModel) -> DDRParams:
+    """Reads :class:`DDRParams` from a compiled DDR model by element name.
+
+    J is summed over the chassis and both wheels: each body's inertia rotated into the
+    chassis frame (level robot), plus mass times the squared horizontal distance of its
+    centre of mass from the axle midpoint (the chassis origin).
+    """
+    r = float(model.geom("right_wheel_collision").size[0])
+    b = 0.5 * float(np.linalg.norm(model.body("left_wheel").pos - model.body("right_wheel").pos))
+    m, J = 0.0, 0.0
+    for name in (CHASSIS, *WHEEL_JOINTS):
+        body = model.body(name)
+        frame = np.eye(3) if name == CHASSIS else quat_to_mat(body.quat)
+        origin = np.zeros(3) if name == CHASSIS else body.pos
+        R = frame @ quat_to_mat(body.iquat)
+        com = origin + frame @ body.ipos
+        m += float(body.mass[0])
+        J += float((R @ np.diag(body.inertia) @ R.T)[2, 2] + body.mass[0] * (com[0] ** 2 + com[1] ** 2))
+    axis = model.joint("right_wheel").axis
+    spin = float(axis @ body_inertia(model.body("right_wheel")) @ axis)
+    damping = float(np.ravel(model.joint("right_wheel").damping)[0])
+    motor = model.actuator("right_motor")
+    limit = float(motor.ctrlrange[1] * motor.gear[0])
+    return DDRParams(r=r, b=b, m=m, J=J, wheel_spin_inertia=spin, damping=damping, torque_limit=limit)
+
+
+def ddr_model_values(model: mujoco.MjModel) -> dict[str, float]:
+    """The DDR model parameters a sweep can vary (besides friction), as compiled in ``model``.
+
+    Returns:
+      {"mass_kg": total mass m of Eq. 14.31 (chassis and wheels), "chassis_mass_kg": the chassis
+      mass (what ``--mass`` / ``mass=`` sets), "wheel_damping_nms": each wheel joint's viscous
+      damping c (N m s/rad)}.
+    """
+    params = ddr_params(model)
+    return {"mass_kg": params.m, "chassis_mass_kg": float(model.body(CHASSIS).mass[0]),
+            "wheel_damping_nms": params.damping}
+
+
+def ddr_named(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A DDR run's arrays under the DDR's names: pose, velocity, wheel_speed, wheel_speed_cmd."""
+    names = {"q": "pose", "u": "velocity", "joint_rate": "wheel_speed", "joint_rate_cmd": "wheel_speed_cmd"}
+    return {names.get(k, k): v for k, v in traj.items()}
+
+
+def ddr_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray], *, reference: np.ndarray | None,
+                   chained: bool) -> dict[str, np.ndarray]:
+    """The arrays of a DDR run's trajectory.npz, from robot 0's samples on its plant and on the ideal one.
+
+    Args:
+      one: The run's arrays (N, ...) (:func:`nhsim.loop.first_robot`).
+      one_ideal: The ideal plant's, at the same times.
+      reference: (N, 3) reference poses of a tracking planner, or None.
+      chained: Add the (2,3) chained coordinates z and z_ideal (N, 3).
+    """
+    trajectory = {
+        "t": one["t"], "pose": one["pose"], "pose_ideal": one_ideal["pose"], "u_cmd": one["u_cmd"],
+        "u_cmd_ideal": one_ideal["u_cmd"], "velocity": one["velocity"],
+        "wheel_speed": one["wheel_speed"], "wheel_speed_cmd": one["wheel_speed_cmd"],
+        "wheel_angle": one["wheel_angle"], "torque": one["torque"], "lateral_slip": one["lateral_slip"],
+        "wheel_slip": one["wheel_slip"], "qpos": one["qpos"], "qpos_ideal": one_ideal["qpos"],
+    }
+    if reference is not None:
+        trajectory["reference"] = reference
+    if chained:
+        trajectory["z"], trajectory["z_ideal"] = to_chained(one["pose"]), to_chained(one_ideal["pose"])
+    return trajectory
 
 
 def remainder_2pi(x: np.ndarray) -> np.ndarray:
@@ -273,8 +375,6 @@ class DifferentialDrive(Robot):
 
     def model_values(self) -> dict[str, float]:
         if self.description is None:
-            from nhsim.metrics import ddr_model_values
-
             return ddr_model_values(self.model)
         return super().model_values()
 
@@ -282,8 +382,6 @@ class DifferentialDrive(Robot):
         return {} if self.description is None else {"robot_model": self.description.as_dict()}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        from nhsim.runner import ddr_named
-
         return ddr_named(traj)
 
     def run_metrics(self, run, ideal, *, goal, reference, values=None, planner=None):
@@ -292,8 +390,6 @@ class DifferentialDrive(Robot):
         return drift_metrics(run, ideal, self.params, goal=goal, reference=reference)
 
     def trajectory(self, run, ideal, *, reference, chained):
-        from nhsim.runner import ddr_trajectory
-
         return ddr_trajectory(run, ideal, reference=reference, chained=chained)
 
     def ideal_extras(self, q: np.ndarray, u: np.ndarray, joint_angle: np.ndarray, *,
