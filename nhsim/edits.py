@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 import mujoco
@@ -31,10 +32,9 @@ def check_model_value(name: str, value: Any) -> float:
     if name not in MODEL_PARAMS:
         raise ValueError(f"unknown model parameter {name!r}; choose one of: {', '.join(MODEL_PARAMS)}")
     unit, _, minimum, strict = MODEL_PARAMS[name]
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
     if not math.isfinite(value) or (value <= minimum if strict else value < minimum):
         bound = ">" if strict else ">="
         raise ValueError(f"{name} must be a finite number {bound} {minimum:g} {unit}".rstrip() + f", got {value!r}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 import os
 import time
 from typing import Any, Callable
@@ -13,7 +14,8 @@ import numpy as np
 
 from controllers.base import Planner
 
-__all__ = ["simulate", "planner_period", "check_duration", "first_robot", "simulate_against_ideal", "check_work",
+__all__ = ["simulate", "sample_times", "planner_period", "check_duration", "check_timing", "check_batch",
+           "first_robot", "simulate_against_ideal", "check_work",
            "check_run_work", "memory_limit", "SAMPLE_BYTES", "ROBOT_SAMPLE_BYTES"]
 
 # Memory a run holds per planner period until it ends (the samples, then their stacked arrays),
@@ -32,7 +34,7 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
         :class:`~nhsim.plants.IdealPlant`, :class:`~nhsim.plants.MujocoPlant`.
       planner: The kinematic planner.
       start: (B, 3) start poses.
-      duration: Simulated time (s), rounded to whole periods.
+      duration: Simulated time (s): whole periods, then a last, shorter one to end at ``duration``.
       period: Planner period (s); a multiple of the physics timestep on MuJoCo.
 
     Returns:
@@ -45,10 +47,9 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
     """
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
-    ticks = max(1, int(round(duration / period)))
     samples = [plant.reset(start, planner)]
-    for k in range(1, ticks + 1):
-        samples.append(plant.advance(planner, k * period))
+    for t1 in sample_times(duration, period)[1:]:
+        samples.append(plant.advance(planner, t1))
     out = {}
     for field in dataclasses.fields(samples[0]):
         first = getattr(samples[0], field.name)
@@ -62,17 +63,60 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
     return out
 
 
+def sample_times(duration: float, period: float) -> list[float]:
+    """The record times of a run: 0, period, 2 period, ..., and ``duration`` itself after a last,
+    shorter period where ``duration`` is no whole number of periods (1e-9 of a period is whole)."""
+    whole = max(0, int(math.floor(duration / period + 1e-9)))
+    times = [k * period for k in range(whole + 1)]
+    if duration - whole * period > 1e-9 * period:
+        times.append(float(duration))
+    return times
+
+
 def planner_period(rate: float, dt: float) -> float:
-    """The planner's period (s): 1/rate in whole physics timesteps dt (at least one)."""
-    return max(1, int(round(1.0 / (rate * dt)))) * dt
+    """The planner's period (s): 1/rate, a whole number of physics timesteps dt.
+
+    Raises:
+      ValueError: a rate faster than the physics (1/dt) or one whose period is no whole number of
+        timesteps, naming the rates that are.
+    """
+    steps = 1.0 / (rate * dt)
+    whole = int(round(steps)) if math.isfinite(steps) else 0
+    if whole < 1 or abs(steps - whole) > 1e-6 * steps:
+        physics = 1.0 / dt
+        near = sorted({max(1, math.floor(steps)), max(1, math.ceil(steps))}) if math.isfinite(steps) else [1]
+        options = ", ".join(f"{physics / k:g}" for k in near)
+        raise ValueError(f"planner_rate {rate:g} Hz is not the physics rate ({physics:g} Hz at timestep {dt:g} s) "
+                         f"divided by a whole number of steps; use e.g. {options} Hz")
+    return whole * dt
+
+
+def check_timing(duration: float, dt: float) -> float:
+    """Returns ``duration`` if the physics can end there: a whole number of timesteps dt, at least one
+    (1e-6 of a step is whole); else ValueError saying why."""
+    steps = duration / dt
+    if steps < 1 - 1e-6:
+        raise ValueError(f"duration {duration:g} s is shorter than one physics timestep ({dt:g} s)")
+    if abs(steps - round(steps)) > 1e-6:
+        raise ValueError(f"duration {duration:g} s is not a whole number of physics timesteps ({dt:g} s: "
+                         f"{steps:.6g} steps); use {math.floor(steps) * dt:g} or {math.ceil(steps) * dt:g} s")
+    return duration
 
 
 def check_duration(duration: Any) -> float:
-    """Returns ``duration`` if it is a positive finite number of seconds; else raises ValueError."""
-    if (isinstance(duration, bool) or not isinstance(duration, (int, float))
+    """Returns ``duration`` as a float if it is a positive finite number of seconds (any real
+    number type, numpy's included; not a bool or a string); else raises ValueError."""
+    if (isinstance(duration, bool) or not isinstance(duration, numbers.Real)
             or not (math.isfinite(duration) and duration > 0)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
-    return duration
+    return float(duration)
+
+
+def check_batch(batch: Any) -> int:
+    """Returns ``batch`` if it is a whole number of robots >= 1 (not a bool); else ValueError."""
+    if isinstance(batch, bool) or not isinstance(batch, numbers.Integral) or batch < 1:
+        raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
+    return int(batch)
 
 
 def memory_limit() -> int:

@@ -98,6 +98,26 @@ def _rows(value: np.ndarray | None, batch: int) -> np.ndarray | None:
     return None if value is None else np.repeat(np.asarray(value, dtype=float)[None], batch, axis=0)
 
 
+def check_command(planner: Planner, robot: Robot, start: np.ndarray) -> None:
+    """Asks the planner for its first command at the start and refuses, naming the planner, one that
+    is not a (B, m) array of finite numbers, before any simulation (instead of failing deep in a
+    torque layer or the integrator)."""
+    internal = planner.initial_internal(start)
+    name = type(planner).__name__
+    try:
+        u = planner.command(0.0, start, internal)
+    except Exception as e:  # a planner that cannot even be called on (B, n) configurations
+        raise ValueError(f"planner {name}.command(t, q, internal) failed on (B, n) = {start.shape} "
+                         f"configurations: {type(e).__name__}: {e}") from None
+    expected = (len(start), robot.m)
+    shape = getattr(u, "shape", None)
+    ok = isinstance(u, np.ndarray) and u.shape == expected and u.dtype.kind in "fiu" and np.all(np.isfinite(u))
+    if not ok:
+        got = f"{type(u).__name__} of shape {shape}" if shape is not None else f"{type(u).__name__} {u!r}"[:120]
+        raise ValueError(f"planner {name}.command must return a (B, m) = {expected} array of finite numbers "
+                         f"(B robots, the {robot.name}'s m = {robot.m} inputs), got {got}")
+
+
 class SampleAndHold:
     """The planner on physics: sampled once a period at the state reached, its command held over the
     period, its rate the backward difference of successive samples, its internal states integrated
@@ -144,6 +164,7 @@ class IdealPlant:
     def reset(self, start: np.ndarray, planner: Planner) -> Sample:
         robot = self.robot
         start = robot.check_start(start)
+        check_command(planner, robot, start)
         coords = open_loop_reference(robot, planner, start)
         self.prescribed = None if coords is None else Prescribed(
             n=robot.n, coordinates=coords, reference=lambda t: planner.reference_at(t)[0])
@@ -372,6 +393,7 @@ class MujocoPlant:
         if len(start) != self.size:
             raise ValueError(f"{len(start)} start configurations for a batch of {self.size}")
         self.robot.check_physics_start(start)
+        check_command(planner, self.robot, start)
         open_loop_reference(self.robot, planner, start)
         self.backend.reset(lambda: self.access.place(start))
         self.access.reset(start)

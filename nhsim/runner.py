@@ -9,7 +9,8 @@ import numpy as np
 
 from controllers.base import Planner
 from nhsim.edits import ModelEdits
-from nhsim.loop import check_duration, check_run_work, planner_period, simulate_against_ideal
+from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
+                        simulate_against_ideal)
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
@@ -61,6 +62,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       ValueError: unknown scenario, robot, plant or parameter, a bad value.
       SimulationError: the simulation diverged.
     """
+    batch = check_batch(batch)
+    if duration is not None:
+        duration = check_duration(duration)
     check_run_work(scenario, duration=duration, batch=batch, params=params)
     own = robot if isinstance(robot, Robot) else None
     kind = own.name if own is not None else robot
@@ -81,8 +85,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         duration = spec.duration(hooks)
         if math.isnan(duration):
             raise ValueError("a user's planner needs duration=SECONDS")
-    check_duration(duration)
+    duration = check_duration(duration)
     dt = float(model.opt.timestep)
+    check_timing(duration, dt)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(

@@ -56,7 +56,7 @@ import numpy as np
 
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
 from nhsim.errors import quiet_simulation
-from nhsim.loop import check_work, first_robot, planner_period, simulate
+from nhsim.loop import check_duration, check_timing, check_work, first_robot, planner_period, simulate
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
@@ -312,11 +312,9 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
         given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
         values = resolve(spec.all_params, given, scenario=spec.name)
         duration = spec.duration(values) if grid.duration is None else float(grid.duration)
-        steps = 1.0 / (values["planner_rate"] * dt)
-        if not math.isfinite(steps):
-            raise ValueError(f"planner_rate must be a sampling rate a float can invert (Hz), "
-                             f"got {values['planner_rate']:g}")
-        period = max(1, round(steps)) * dt
+        check_duration(duration)
+        check_timing(duration, dt)  # the run can end at the time asked, and
+        period = planner_period(values["planner_rate"], dt)  # the planner's rate divides the physics
         if worst is None or duration / period > worst[0] / worst[1]:
             worst = (duration, period)
     check_work(duration=worst[0], period=worst[1], robots=robots,
