@@ -16,7 +16,7 @@ from nhsim.robots import DifferentialDrive, Views, describe
 
 MODELS = Path(__file__).parent / "models"
 # A gentle constant command per robot kind ([v, omega], the car's [v, phi'] with phi' small).
-COMMAND = {"ddr": (0.3, 0.2), "car": (0.3, 0.02), "disk": (0.2, 0.3)}
+COMMAND = {"ddr": (0.3, 0.2), "car": (0.3, 0.02), "disk": (0.2, 0.3), "hopper": (0.2, 0.05)}
 
 
 def make(name):
@@ -25,7 +25,7 @@ def make(name):
     return describe(name, nhsim.load_model(name))
 
 
-ROBOTS = ["ddr", "car", "disk", "tendon-ddr"]
+ROBOTS = ["ddr", "car", "disk", "hopper", "tendon-ddr"]
 
 
 class Hold(Planner):
@@ -81,8 +81,13 @@ def test_parameters_are_physical(name):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_friction_edit_is_in_effect_at_the_wheel_contacts(name):
     """ModelEdits(friction=mu) on the robot's own scene changes the friction of the contacts MuJoCo
-    builds between its wheels and the floor (priority decides which geom's value counts)."""
+    builds between its wheels and the floor (priority decides which geom's value counts). The
+    hopper, in flight, has no floor: the edit is refused."""
     robot = make(name)
+    if robot.roles.floor is None:
+        with pytest.raises(ValueError, match="no floor"):
+            ModelEdits(friction=0.37).apply_spec(robot.roles, robot.source_spec())
+        return
     model = ModelEdits(friction=0.37).apply_spec(robot.roles, robot.source_spec()).compile()
     assert friction_geoms(model, robot.roles)
     data = mujoco.MjData(model)
@@ -133,10 +138,12 @@ def test_a_batch_row_is_the_single_run_bit_for_bit(name, inner):
                 np.testing.assert_array_equal(batch[key][:, i], one[key][:, 0], err_msg=f"{name} {inner} {key}")
 
 
-@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("name", [r for r in ROBOTS if r != "hopper"])
 def test_physics_follows_a_gentle_command(name):
     """Under the rate loop, a gentle command is realized on physics: the measured u within 2 % of
-    the command at the end of 1.5 s (the loop's integral has settled; the wheels do not slip)."""
+    the command at the end of 1.5 s (the loop's integral has settled; the wheels do not slip). The
+    hopper's shape rates are not a rolling robot's: its layers track the gait's shape, which
+    tests/test_hopper.py checks."""
     robot = make(name)
     u = np.asarray(COMMAND[robot.name], dtype=float)
     out = simulate(MujocoPlant(robot, layers(robot)["pid"]), Hold(u), start=starts(robot, 1), duration=1.5,
