@@ -113,7 +113,7 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, duration=args.duration, **params)
+                       damping=args.damping, duration=args.duration, progress=args.progress, **params)
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
@@ -142,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r)
+    from nhsim.progress import add_progress_flags
+
+    add_progress_flags(r)
     r.add_argument("--out", default=None, help="output folder (default renders/SCENARIO)")
     r.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen, MUJOCO_GL=egl by default)")
     r.add_argument("--size", default=None, metavar="WxH", help="video frame size in pixels (default 640x480)")

@@ -25,7 +25,8 @@ SAMPLE_BYTES, ROBOT_SAMPLE_BYTES = 3_500, 700
 MEMORY_FRACTION = 0.5  # of this machine's physical memory, for one run's (or one batch's) samples
 
 
-def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, period: float) -> dict[str, np.ndarray]:
+def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, period: float,
+             on_tick: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Runs a plant for ``duration`` seconds with the planner sampled every ``period`` seconds.
 
     Args:
@@ -35,6 +36,7 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
       planner: The kinematic planner.
       start: (B, 3) start poses.
       duration: Simulated time (s): whole periods, then a last, shorter one to end at ``duration``.
+      on_tick: Called with the time reached after each period (a progress bar), or None.
       period: Planner period (s); a multiple of the physics timestep on MuJoCo.
 
     Returns:
@@ -50,6 +52,8 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
     samples = [plant.reset(start, planner)]
     for t1 in sample_times(duration, period)[1:]:
         samples.append(plant.advance(planner, t1))
+        if on_tick is not None:
+            on_tick(t1)
     out = {}
     for field in dataclasses.fields(samples[0]):
         first = getattr(samples[0], field.name)
@@ -225,7 +229,7 @@ def first_robot(traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def simulate_against_ideal(plant: str, physics: Callable[[], Any], ideal: Any, planner: Planner, *,
                            start: np.ndarray, duration: float,
-                           period: float) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], float]:
+                           period: float, progress: bool | None = False) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], float]:
     """Runs the planner on ``plant`` and on the ideal plant, as every robot's runner does.
 
     Args:
@@ -236,6 +240,7 @@ def simulate_against_ideal(plant: str, physics: Callable[[], Any], ideal: Any, p
       start: (B, n) start configurations.
       duration: Simulated time (s).
       period: Planner period (s).
+      progress: Draw a bar of the simulated seconds on stderr (None: only on a terminal).
 
     Returns:
       (run, run_ideal, wall): robot 0's arrays (N, ...) on ``plant`` and on the ideal plant (the
@@ -247,11 +252,20 @@ def simulate_against_ideal(plant: str, physics: Callable[[], Any], ideal: Any, p
     """
     if plant not in ("mujoco", "ideal"):
         raise ValueError(f"unknown plant {plant!r}; choose one of: mujoco, ideal")
-    wall = time.perf_counter()
-    if plant == "mujoco":
-        traj = simulate(physics(), planner, start=start, duration=duration, period=period)
-    wall = time.perf_counter() - wall
-    reference = simulate(ideal, planner, start=start, duration=duration, period=period)
+    from nhsim.progress import Bar
+
+    runs = 2 if plant == "mujoco" else 1
+    with Bar(round(runs * duration, 9), desc="simulating", unit="s", enabled=progress) as bar:
+
+        def ticks(base: float):  # the bar at base + t (s simulated), or nothing to call
+            return (lambda t1: bar.set(round(base + t1, 9))) if bar.enabled else None
+
+        wall = time.perf_counter()
+        if plant == "mujoco":
+            traj = simulate(physics(), planner, start=start, duration=duration, period=period, on_tick=ticks(0.0))
+        wall = time.perf_counter() - wall
+        reference = simulate(ideal, planner, start=start, duration=duration, period=period,
+                             on_tick=ticks(duration * (runs - 1)))
     if plant == "ideal":
         traj = reference
     return first_robot(traj), first_robot(reference), wall

@@ -36,7 +36,7 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
         mass: float | None = None, damping: float | None = None, duration: float | None = None,
-        batch: int = 1, **params: Any) -> RunResult:
+        batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
     Args:
@@ -53,6 +53,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         sweep's row is reproduced by the run with its friction, mass and damping.
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
+      progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
       **params: Scenario parameters by the book's symbols (``nhsim describe NAME``).
 
     Returns:
@@ -92,7 +93,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
         plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch),
-        IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period)
+        IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period,
+        progress=progress)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall)
 

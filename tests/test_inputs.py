@@ -111,3 +111,13 @@ def test_cli_refuses_bad_timing_in_one_line_and_writes_nothing(tmp_path):
                            str(out)], capture_output=True, text=True)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "timesteps" in done.stderr
     assert not out.exists()
+
+
+def test_a_run_draws_its_progress_on_a_terminal_only(tmp_path):
+    """nhsim run draws a tqdm bar of the simulated seconds (physics, then the ideal plant) with
+    --progress, and nothing on a pipe by default."""
+    base = [sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=1"]
+    drawn = subprocess.run([*base, "--progress", "--out", str(tmp_path / "a")], capture_output=True, text=True)
+    assert drawn.returncode == 0 and "simulating" in drawn.stderr and "100%" in drawn.stderr and "4.0/4.0 s" in drawn.stderr
+    quiet = subprocess.run([*base, "--out", str(tmp_path / "b")], capture_output=True, text=True)
+    assert quiet.returncode == 0 and quiet.stderr == ""
