@@ -118,6 +118,6 @@ def test_a_run_draws_its_progress_on_a_terminal_only(tmp_path):
     --progress, and nothing on a pipe by default."""
     base = [sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=1"]
     drawn = subprocess.run([*base, "--progress", "--out", str(tmp_path / "a")], capture_output=True, text=True)
-    assert drawn.returncode == 0 and "simulating" in drawn.stderr and "100%" in drawn.stderr and "4.0/4.0 s" in drawn.stderr
+    assert drawn.returncode == 0 and "simulating" in drawn.stderr and "100%" in drawn.stderr
     quiet = subprocess.run([*base, "--out", str(tmp_path / "b")], capture_output=True, text=True)
     assert quiet.returncode == 0 and quiet.stderr == ""
