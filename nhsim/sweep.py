@@ -114,6 +114,14 @@ class Axis:
         return repr(value) if isinstance(value, float) else str(value)
 
 
+def _number(name: str, text: Any) -> float:
+    """A --param value as a float, or the one-line error check_model_value gives a non-number."""
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {text!r}") from None
+
+
 def _numbers(name: str, text: str, check: Callable[[float], Any]) -> list:
     if ":" in text:
         parts = text.split(":")
@@ -145,7 +153,7 @@ def parse_axis(text: str, scenario: Scenario) -> Axis:
     if not sep or not name or not spec:
         raise ValueError(f"--param takes NAME=START:STOP:COUNT or NAME=A,B,C, got {text!r}")
     if name in MODEL_PARAMS:
-        values = _numbers(name, spec, lambda v: check_model_value(name, v))
+        values = _numbers(name, spec, lambda v: check_model_value(name, _number(name, v)))
         return Axis(name, _unique(name, values), model=True)
     params = {p.name: p for p in scenario.all_params}
     if name not in params:
