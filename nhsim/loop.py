@@ -96,15 +96,19 @@ def planner_period(rate: float, dt: float) -> float:
 
 
 def check_timing(duration: float, dt: float) -> float:
-    """Returns ``duration`` if the physics can end there: a whole number of timesteps dt, at least one
-    (1e-6 of a step is whole); else ValueError saying why."""
+    """The time a run ends at: ``duration`` itself where it is a whole number of physics timesteps dt
+    (1e-6 of a step is whole), else the nearest whole step (the physics cannot stop within one, so
+    a run ends within half a step of the time asked, and both plants end there).
+
+    Raises:
+      ValueError: a duration shorter than one timestep.
+    """
     steps = duration / dt
     if steps < 1 - 1e-6:
         raise ValueError(f"duration {duration:g} s is shorter than one physics timestep ({dt:g} s)")
-    if abs(steps - round(steps)) > 1e-6:
-        raise ValueError(f"duration {duration:g} s is not a whole number of physics timesteps ({dt:g} s: "
-                         f"{steps:.6g} steps); use {math.floor(steps) * dt:g} or {math.ceil(steps) * dt:g} s")
-    return duration
+    if not math.isfinite(steps) or abs(steps - round(steps)) <= 1e-6:  # too long: check_work refuses it
+        return duration
+    return round(steps) * dt
 
 
 def check_duration(duration: Any) -> float:

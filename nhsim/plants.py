@@ -100,8 +100,8 @@ def _rows(value: np.ndarray | None, batch: int) -> np.ndarray | None:
 
 def check_command(planner: Planner, robot: Robot, start: np.ndarray) -> None:
     """Asks the planner for its first command at the start and refuses, naming the planner, one that
-    is not a (B, m) array of finite numbers, before any simulation (instead of failing deep in a
-    torque layer or the integrator)."""
+    is not a (B, m) array of numbers, before any simulation (instead of failing deep in a torque
+    layer or the integrator). A non-finite command is the simulation's to report: it diverges."""
     internal = planner.initial_internal(start)
     name = type(planner).__name__
     try:
@@ -111,10 +111,10 @@ def check_command(planner: Planner, robot: Robot, start: np.ndarray) -> None:
                          f"configurations: {type(e).__name__}: {e}") from None
     expected = (len(start), robot.m)
     shape = getattr(u, "shape", None)
-    ok = isinstance(u, np.ndarray) and u.shape == expected and u.dtype.kind in "fiu" and np.all(np.isfinite(u))
+    ok = isinstance(u, np.ndarray) and u.shape == expected and u.dtype.kind in "fiu"
     if not ok:
         got = f"{type(u).__name__} of shape {shape}" if shape is not None else f"{type(u).__name__} {u!r}"[:120]
-        raise ValueError(f"planner {name}.command must return a (B, m) = {expected} array of finite numbers "
+        raise ValueError(f"planner {name}.command must return a (B, m) = {expected} array of numbers "
                          f"(B robots, the {robot.name}'s m = {robot.m} inputs), got {got}")
 
 

@@ -88,7 +88,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
             raise ValueError("a user's planner needs duration=SECONDS")
     duration = check_duration(duration)
     dt = float(model.opt.timestep)
-    check_timing(duration, dt)
+    duration = check_timing(duration, dt)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(

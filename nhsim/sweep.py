@@ -56,7 +56,8 @@ import numpy as np
 
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
 from nhsim.errors import quiet_simulation
-from nhsim.loop import check_duration, check_timing, check_work, first_robot, planner_period, simulate
+from nhsim.loop import (check_duration, check_timing, check_work, first_robot, planner_period, sample_times,
+                        simulate)
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
@@ -320,8 +321,7 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
         given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
         values = resolve(spec.all_params, given, scenario=spec.name)
         duration = spec.duration(values) if grid.duration is None else float(grid.duration)
-        check_duration(duration)
-        check_timing(duration, dt)  # the run can end at the time asked, and
+        duration = check_timing(check_duration(duration), dt)  # where the run ends, and
         period = planner_period(values["planner_rate"], dt)  # the planner's rate divides the physics
         if worst is None or duration / period > worst[0] / worst[1]:
             worst = (duration, period)
@@ -367,7 +367,7 @@ def _setup(grid: Grid, index: int) -> _Setup:
     duration = spec.duration(robot.planner_values(values)) if grid.duration is None else float(grid.duration)
     dt = float(robot.model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    return _Setup(spec, values, duration, period, dt, robot)
+    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot)  # nhsim.run's end time
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):
@@ -495,7 +495,7 @@ def _run_points(grid: Grid, points: list[int], *, nthread: int, ideal, on_progre
         layer.damping = np.array([_robot(s, plant.backend.sim.get_model(k)).rate_damping for k in range(len(points))])
     start = np.tile(robot.start_configuration(s.values), (len(points), 1))
     wall = time.perf_counter()
-    ticks = max(1, int(round(s.duration / s.period)))
+    ticks = len(sample_times(s.duration, s.period)) - 1
     tick = None if on_progress is None else (lambda t1: on_progress(min(1.0, t1 / (ticks * s.period))))
     traj = simulate(_Ticking(plant, tick), s.spec.planner(robot.planner_values(s.values)), start=start,
                     duration=s.duration, period=s.period)

@@ -24,6 +24,14 @@ def test_a_run_ends_at_the_time_asked():
     assert nhsim.run("ddr-flatness", tf=2.0, duration=2.006).metrics["steps"] == 1003
 
 
+def test_a_duration_between_physics_steps_ends_at_the_nearest_step():
+    """pi s is 1570.8 physics steps: the run ends at 1571 steps, 3.142 s, within half a 2 ms step of the
+    time asked (it used to stop at 3.14 s, the whole planner period nearest), on both plants alike."""
+    for plant in ("mujoco", "ideal"):
+        t = nhsim.run("ddr-flatness", tf=2.0, duration=np.pi, plant=plant).trajectory["t"]
+        assert t[-1] == pytest.approx(3.142, abs=1e-12) and t[-2] == pytest.approx(3.14)
+
+
 def test_a_planner_period_longer_than_the_run_is_cut_short():
     """planner_rate 0.1 Hz (a 10 s period) over 2 s: one period of 2 s, not 10 s of simulation."""
     result = nhsim.run("ddr-flatness", tf=2.0, duration=2.0, planner_rate=0.1)
@@ -37,7 +45,6 @@ def test_sample_times():
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    ({"duration": 3.14159}, "not a whole number of physics timesteps (0.002 s: 1570.79 steps); use 3.14 or 3.142 s"),
     ({"duration": 1e-9}, "shorter than one physics timestep"),
     ({"planner_rate": 1e6}, "planner_rate 1e+06 Hz is not the physics rate (500 Hz"),
     ({"planner_rate": 300.0}, "use e.g. 500, 250 Hz"),
@@ -64,7 +71,7 @@ class Broken(Planner):
 
 
 @pytest.mark.parametrize("planner, words", [
-    (Scalar(), "planner Scalar.command must return a (B, m) = (1, 2) array of finite numbers (B robots, the "
+    (Scalar(), "planner Scalar.command must return a (B, m) = (1, 2) array of numbers (B robots, the "
                "ddr's m = 2 inputs), got float 0.3"),
     (Wide(), "got ndarray of shape (1, 3)"),
     (Broken(), "planner Broken.command(t, q, internal) failed on (B, n) = (1, 3) configurations: IndexError"),
@@ -107,9 +114,9 @@ def test_numpy_numbers_are_numbers():
 
 def test_cli_refuses_bad_timing_in_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--duration", "3.14159", "--out",
+    done = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--duration", "1e-9", "--out",
                            str(out)], capture_output=True, text=True)
-    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "timesteps" in done.stderr
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "timestep" in done.stderr
     assert not out.exists()
 
 

@@ -249,11 +249,12 @@ def test_smoothed_sliding_mode_starts_at_rest_and_has_continuous_commands():
     smooth = ideal("ddr-sliding-smooth")
     assert np.abs(smooth.trajectory["u_cmd_ideal"][0]).max() == 0.0
     assert smooth.metrics["goal_error_m"] < 1e-4  # measured 1.2e-5 after 10 s
-    # Sampled at 2 kHz through the reaching instant: the relay's command crosses its 1e-3 layer in
-    # ~2 ms, a jump of ~0.7 m/s (rate above 100 m/s^2, and it grows as the layer shrinks); the
+    # Sampled at 500 Hz (the physics rate, the fastest a planner runs; the 2 kHz asked before was
+    # 500 Hz too, silently) through the reaching instant: the relay's command crosses its 1e-3 layer
+    # in ~2 ms, a jump of ~0.7 m/s (rate above 100 m/s^2, and it grows as the layer shrinks); the
     # filtered command's rate is kd |v - v_ref| <= 10 x 3.8 m/s^2 (largest at the start from rest).
     def peak_rate(name):
-        r = ideal(name, planner_rate=2000.0, duration=1.5)
+        r = ideal(name, planner_rate=500.0, duration=1.5)
         t, u = r.trajectory["t"], r.trajectory["u_cmd_ideal"]
         return np.abs(np.diff(u, axis=0) / np.diff(t)[:, None]).max()
 
