@@ -24,8 +24,10 @@ $(TEST_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,ray]'
 	touch $(TEST_STAMP)
 
+# Two workers, one per core of the CI machine; a test file stays on one worker (module fixtures,
+# the Ray cluster of test_sweep).
 test: $(TEST_STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(STAMP)
 	$(PY) bench/bench_ddr.py
