@@ -261,7 +261,9 @@ class _Batch:
         import mujoco.batch
 
         self.model, self.needs, self.size = model, needs, batch
-        self.persistent = needs if persistent is None else bool(persistent)
+        # A layer that reads the dynamics needs the stages of the current state between steps, which
+        # only a batch keeping one MjData per simulation holds.
+        self.persistent = True if needs else bool(persistent)
         self.stage = mujoco.mjtStage.mjSTAGE_VEL if needs else mujoco.mjtStage.mjSTAGE_NONE
         self.sim = mujoco.batch.Batch(model, nsim=batch, nthread=nthread, persistent=self.persistent)
         self.views = Views(self.sim, batch=True)
