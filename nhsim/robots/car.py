@@ -455,9 +455,9 @@ class _CarAccessor(Accessor):
             Gdot_u[:, self.dofs[name]] = curve(phi) * phi_rate**2
         moment = np.zeros((B, nv, 1))  # the drive channel: both rear motors, equal torques
         dense = np.zeros((model.nu, nv))
+        rownnz, rowadr, colind = (views.field(n) for n in ("moment_rownnz", "moment_rowadr", "moment_colind"))
         for i in range(B):
-            mujoco.mju_sparse2dense(dense, self.moment_values[i], views.field("moment_rownnz")[i],
-                                    views.field("moment_rowadr")[i], views.field("moment_colind")[i])
+            mujoco.mju_sparse2dense(dense, self.moment_values[i], rownnz[i], rowadr[i], colind[i])
             moment[i, :, 0] = dense[self.motor_ids].sum(axis=0)
         return Dynamics(mass_matrix=self._dense(views.field("M")),
                         bias=views.field("qfrc_bias") - views.field("qfrc_passive"), actuator_moment=moment,
