@@ -42,6 +42,11 @@ class JointRatePID(TorqueController):
     cancels the joints' viscous damping (Eq. 14.31's c). Anti-windup by conditional integration:
     the integral does not grow while the output is saturated in the direction of the error.
 
+    This method is the law's plain reference. On MuJoCo, :class:`nhsim.plants.MujocoPlant` runs the
+    same law inside the physics step (:mod:`nhsim.rate_loop`, a native plugin doing the same
+    operations in the same order), so its torques equal this method's bit for bit; it keeps the
+    layer's ``integral`` and ``previous`` current at every planner period.
+
     Args:
       targets: (B, m) commands -> (B, k) joint-rate targets (rad/s).
       channels: k.
@@ -72,7 +77,6 @@ class JointRatePID(TorqueController):
     def damping(self, value) -> None:
         self._damping = (_per_channel("damping", value, self.channels) if np.ndim(value) < 2
                          else _batch_damping(value, self.channels))
-        self._gains = None  # the scalar kernel's per-channel floats, rebuilt on next use
 
     def reset(self, batch: int) -> None:
         self.integral = np.zeros((batch, self.channels))
@@ -93,54 +97,3 @@ class JointRatePID(TorqueController):
         windup = (raw != tau) & (np.sign(error) == np.sign(raw))
         self.integral += np.where(windup, 0.0, error * dt)
         return tau
-
-    def kernel(self, u_cmd: np.ndarray, u_cmd_rate: np.ndarray, dt: float) -> "_PIDKernel":
-        """The per-step law for one robot (B = 1) with two channels, in Python floats, for the
-        physics hot loop.
-
-        The same operations in the same order as :meth:`torque`, so the results are bit-identical
-        (tests hold it to that); the targets are computed once per planner period.
-        """
-        del u_cmd_rate
-        return _PIDKernel(self, self.targets(u_cmd)[0].tolist(), dt)
-
-
-class _PIDKernel:
-    """Stateful scalar PID for one robot; :meth:`store` writes its state back to the layer."""
-
-    def __init__(self, pid: JointRatePID, target: list[float], dt: float):
-        self.pid, self.target, self.dt = pid, target, dt
-        self.integral = pid.integral[0].tolist()
-        self.previous = None if pid.previous is None else pid.previous[0].tolist()
-        if pid._gains is None:
-            rows = [np.broadcast_to(a, (1, pid.channels))[0] for a in (pid.kp, pid.ki, pid.kd, pid.damping, pid.limit)]
-            pid._gains = [tuple(float(a[i]) for a in rows) for i in range(pid.channels)]
-        self.gains = pid._gains
-        self.derivative = bool(pid.kd.any())
-
-    def __call__(self, a: float, b: float) -> tuple[float, float]:
-        tau_a, tau_b = self._channel(0, a), self._channel(1, b)
-        if self.derivative:
-            self.previous = [a, b]
-        return tau_a, tau_b
-
-    def _channel(self, i: int, rate: float) -> float:
-        kp, ki, kd, damping, limit = self.gains[i]
-        target = self.target[i]
-        error = target - rate
-        raw = kp * error + ki * self.integral[i] + damping * target
-        if self.derivative and self.previous is not None:
-            raw -= kd * (rate - self.previous[i]) / self.dt
-        tau = min(max(raw, -limit), limit)
-        if not (raw != tau and _sign(error) == _sign(raw)):
-            self.integral[i] += error * self.dt
-        return tau
-
-    def store(self) -> None:
-        self.pid.integral[0] = self.integral
-        if self.previous is not None:
-            self.pid.previous = np.array([self.previous])
-
-
-def _sign(x: float) -> float:
-    return (x > 0) - (x < 0)

@@ -26,6 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from nhsim import rate_loop
 from nhsim.robots.ddr import DDRParams
 
 __all__ = ["DDRDescription", "derive", "load"]
@@ -208,7 +209,7 @@ def load(path: str | Path, *, wheels: tuple[str, str],
     if not path.is_file():
         raise ValueError(f"no such MJCF file: {path}")
     try:
-        model = mujoco.MjSpec.from_file(str(path)).compile()
+        model = rate_loop.add_to(mujoco.MjSpec.from_file(str(path))).compile()
     except Exception as e:  # MuJoCo reports parse and compile errors as ValueError, sometimes multi-line
         raise ValueError(f"cannot load {path}: {_one_line(str(e))}") from None
     return model, derive(model, wheels=wheels, base=base, source=str(path.resolve()))

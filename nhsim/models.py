@@ -8,6 +8,8 @@ from pathlib import Path
 
 import mujoco
 
+from nhsim import rate_loop
+
 __all__ = ["ROBOTS", "model_dir", "scene_path", "load_spec", "load_model"]
 
 # Robot name -> folder under models/ holding scene.xml (floor, light, options) and the robot.
@@ -67,7 +69,7 @@ def load_spec(robot: str, *, friction: float | None = None) -> mujoco.MjSpec:
         if floor is None:
             raise ValueError(f"the {robot} has no floor contact: friction does not apply to it")
         floor.friction = [friction, floor.friction[1], floor.friction[2]]
-    return spec
+    return rate_loop.add_to(spec)
 
 
 def load_model(robot: str, *, friction: float | None = None) -> mujoco.MjModel:

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
-
 import mujoco
 import numpy as np
 
@@ -24,7 +22,8 @@ from controllers.base import OpenLoopPlanner, Planner, TorqueController
 from nhsim.edits import ModelEdits
 from nhsim.errors import SimulationError, check_warnings, warning_counts
 from nhsim.integrate import Prescribed, closed_loop, command_each
-from nhsim.robots.base import Robot, RobotState, Views
+from nhsim.rate_loop import NativeRateLoop, instance_of
+from nhsim.robots.base import Accessor, Robot, RobotState, Views
 
 __all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold"]
 
@@ -237,8 +236,15 @@ class _Single:
         elif self.forward_first:
             mujoco.mj_forward(self.model, self.data)
 
-    def step(self) -> None:
-        (mujoco.mj_step2 if self.split else mujoco.mj_step)(self.model, self.data)
+    def step(self, nstep: int = 1) -> None:
+        if self.split:
+            mujoco.mj_step2(self.model, self.data)
+        else:
+            mujoco.mj_step(self.model, self.data, nstep)
+
+    @property
+    def plugin_state(self) -> np.ndarray:
+        return self.data.plugin_state
 
     def check(self, label: str) -> None:
         check_warnings([self.data], self.warnings, label=label)
@@ -284,13 +290,17 @@ class _Batch:
     def before_layer(self) -> None:
         pass
 
-    def step(self) -> None:
+    @property
+    def plugin_state(self) -> np.ndarray:
+        return self.sim.bind("plugin_state")
+
+    def step(self, nstep: int = 1) -> None:
         import mujoco.batch
 
         if not self.alive.any():
             return
         try:
-            self.sim.step(None if self.alive.all() else self.alive, stage=self.stage)
+            self.sim.step(None if self.alive.all() else self.alive, nstep=nstep, stage=self.stage)
         except mujoco.batch.SimulationError as e:
             for i in e.ids:
                 self._fail(int(i), f"simulation failed at t={self.time[i]:.4f} s: MuJoCo error {self.sim.error(int(i))}")
@@ -346,9 +356,11 @@ class MujocoPlant:
       nthread: Batch physics threads (0: one per CPU, at most B).
       persistent: Keep one MjData per simulation of a batch (None: only for a layer that reads the
         dynamics).
-      fast: For B = 1 on one MjData, run the torque layer's scalar kernel (if it has one and the
-        robot's channels are plain joint rates) instead of its batched ``torque``: the same
-        arithmetic (tested bit-identical), faster.
+      fast: Run a :class:`controllers.joint_pid.JointRatePID` inside MuJoCo's step
+        (:mod:`nhsim.rate_loop`), a planner period per call, where the native library is built and
+        the robot declares its channels as linear maps: the same arithmetic as the layer's
+        ``torque`` (tested bit for bit), on either backend. Otherwise, and with ``fast=False``,
+        the layer's ``torque`` runs in Python every step.
 
     Attributes:
       failures: (B,) None, or the reason a batch row diverged.
@@ -380,6 +392,22 @@ class MujocoPlant:
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)
         self.hold = SampleAndHold()
+        self.native = self._native_loop() if fast else None
+
+    def _native_loop(self) -> NativeRateLoop | None:
+        """The rate loop in MuJoCo's step, where layer, robot, integrator and model allow it."""
+        from controllers.joint_pid import JointRatePID
+
+        access, model = self.access, self.model
+        if (not isinstance(self.torque_layer, JointRatePID) or instance_of(model) is None
+                or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4  # would re-evaluate it per stage
+                or type(access).after_step is not Accessor.after_step):
+            return None
+        io = access.linear_io()
+        if io is None or not io.fits() or len(io.scale) != self.robot.channels:
+            return None
+        return NativeRateLoop(model=model, plugin_state=self.backend.plugin_state, io=io,
+                              count_limit=self.robot.torque_limit * (1 - 1e-9))
 
     @property
     def failures(self) -> list[str | None]:
@@ -402,6 +430,8 @@ class MujocoPlant:
         self.t = 0.0
         self.theta = start[:, self.robot.heading].copy()
         self.torque_layer.reset(self.size)
+        if self.native is not None:
+            self.native.arm(self.torque_layer)
         self.tau = np.zeros((self.size, self.robot.channels))
         self.hold.reset(planner, start)
         return self._sample_planner(planner, None, np.zeros((self.size, self.robot.channels)), np.zeros(self.size))
@@ -427,12 +457,9 @@ class MujocoPlant:
     def advance(self, planner: Planner, t1: float) -> Sample:
         period = t1 - self.t
         nsteps = max(1, int(round(period / self.dt)))
-        layer = self.torque_layer
-        kernel_io = getattr(self.access, "kernel_io", lambda: None)()
         open_loop = isinstance(planner, OpenLoopPlanner)
-        if (isinstance(self.backend, _Single) and self.fast and hasattr(layer, "kernel") and not layer.needs_dynamics
-                and kernel_io is not None and self.robot.channels == 2 and not open_loop):
-            peak, saturated = self._steps_kernel(nsteps, *kernel_io)
+        if self.native is not None and not open_loop:
+            peak, saturated = self._steps_native(nsteps)
         else:
             peak, saturated = self._steps(nsteps, planner if open_loop else None)
         self.backend.check("simulation")
@@ -464,32 +491,13 @@ class MujocoPlant:
         self.tau = tau
         return peak, saturated
 
-    def _steps_kernel(self, nsteps: int, rate_dofs: Sequence[int], ctrl_ids: Sequence[int]):
-        """The fast loop for one robot with two channels that are plain joint rates: the layer's
-        scalar kernel, the same arithmetic as its ``torque``."""
-        model, d = self.model, self.backend.data
-        kernel = self.torque_layer.kernel(self.hold.u_cmd, self.hold.u_rate, self.dt)
-        qvel, ctrl = d.qvel, d.ctrl
-        (dof_a, dof_b), (c_a, c_b) = rate_dofs, ctrl_ids
-        limit_a, limit_b = (self.robot.torque_limit * (1 - 1e-9)).tolist()
-        peak_a = peak_b = 0.0
-        saturated = 0
-        step = mujoco.mj_step
-        for _ in range(nsteps):
-            tau_a, tau_b = kernel(qvel.item(dof_a), qvel.item(dof_b))
-            ctrl[c_a], ctrl[c_b] = tau_a, tau_b
-            step(model, d)
-            mag_a = tau_a if tau_a > -tau_a else -tau_a
-            mag_b = tau_b if tau_b > -tau_b else -tau_b
-            if mag_a > peak_a:
-                peak_a = mag_a
-            if mag_b > peak_b:
-                peak_b = mag_b
-            if mag_a >= limit_a or mag_b >= limit_b:
-                saturated += 1
-        kernel.store()
-        self.tau = np.array([[tau_a, tau_b]])
-        return np.array([[peak_a, peak_b]]), np.array([float(saturated)])
+    def _steps_native(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The period in one call into MuJoCo, the rate loop inside its step (:mod:`nhsim.rate_loop`)."""
+        layer, native = self.torque_layer, self.native
+        native.period(layer.targets(self.hold.u_cmd))
+        self.backend.step(nsteps)
+        self.tau, peak, saturated = native.results(layer)
+        return peak, saturated
 
     def _sample_planner(self, planner: Planner, period: float | None, peak: np.ndarray,
                         saturated: np.ndarray) -> Sample:

@@ -19,6 +19,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from nhsim.rate_loop import LinearIO
+
 __all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views"]
 
 
@@ -188,7 +190,14 @@ class Accessor(abc.ABC):
 
     def after_step(self) -> None:
         """Called after every physics step, the new state in qpos and qvel (derived fields are not
-        current): per-step bookkeeping such as a prediction integrated along the path taken."""
+        current): per-step bookkeeping such as a prediction integrated along the path taken.
+        An accessor that overrides it keeps its robot's rate loop in Python."""
+
+    def linear_io(self) -> LinearIO | None:
+        """The torque channels as fixed linear maps (joint rates from qvel, ctrl from the efforts),
+        operation for operation those of :meth:`joint_rate` and :meth:`apply`, for the rate loop
+        inside MuJoCo's step (:mod:`nhsim.rate_loop`); None where they are not."""
+        return None
 
     @abc.abstractmethod
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:

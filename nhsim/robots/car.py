@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from nhsim import kinematics_car as kc
+from nhsim.rate_loop import LinearIO
 from nhsim.metrics import drift_metrics, max_abs, rms
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
@@ -465,6 +466,11 @@ class _CarAccessor(Accessor):
 
     def apply(self, effort: np.ndarray) -> None:
         self.ctrl[:, self.motor_ids] = effort  # one drive channel, both rear motors
+
+    def linear_io(self) -> LinearIO:
+        """The drive channel: the rear wheels' mean rate, (a + b) / 2; both rear motors take it."""
+        rear = tuple((0, self.dofs[n], 1.0) for n in REAR_WHEELS)
+        return LinearIO(terms=rear, scale=(0.5,), outputs=tuple((int(i), 0, 1.0) for i in self.motor_ids))
 
     def command(self, u_cmd: np.ndarray) -> None:
         self.ctrl[:, self.servo_id] = u_cmd[:, 1]  # the servo integrates the steering rate

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from nhsim import kinematics as kin
+from nhsim.rate_loop import LinearIO
 from nhsim.inertia import body_inertia, quat_to_mat
 from nhsim.kinematics import to_chained
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
@@ -344,7 +345,9 @@ class DifferentialDrive(Robot):
         if self.description.source is None:
             raise ValueError("this DDR was read from a compiled model, not a file: friction, mass and damping edits "
                              "need DifferentialDrive.from_mjcf(path, ...)")
-        return mujoco.MjSpec.from_file(self.description.source)
+        from nhsim import rate_loop
+
+        return rate_loop.add_to(mujoco.MjSpec.from_file(self.description.source))
 
     def rebuild(self, model: mujoco.MjModel) -> "DifferentialDrive":
         d = self.description
@@ -558,10 +561,16 @@ class _DDRAccessor(Accessor):
             m = self.ctrl_map  # (k, 2): elementwise, so a row rounds the same whatever the batch
             self.ctrl[:, self.motor_ids] = effort[:, :1] * m[:, 0] + effort[:, 1:] * m[:, 1]
 
-    def kernel_io(self) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
-        """(qvel addresses, ctrl indices) of the two channels for the scalar fast path, when they are
-        plain joint rates and plain motors (nhsim's DDR); else None."""
-        return (self.rate_dofs, tuple(int(i) for i in self.motor_ids)) if self.simple else None
+    def linear_io(self) -> LinearIO:
+        """Each channel one wheel's rate (times its axis sign); ctrl the motors' own efforts, or
+        the actuator map's row for each motor."""
+        terms = tuple((c, dof, 1.0) for c, dof in enumerate(self.rate_dofs))
+        ids = [int(i) for i in self.motor_ids]
+        if self.simple:
+            return LinearIO(terms=terms, scale=(1.0, 1.0), outputs=tuple((i, c, 1.0) for c, i in enumerate(ids)))
+        m = self.ctrl_map
+        outputs = tuple((i, c, float(m[j, c])) for j, i in enumerate(ids) for c in (0, 1))
+        return LinearIO(terms=terms, scale=tuple(float(s) for s in self.sign), outputs=outputs)
 
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
         p = self.robot.params

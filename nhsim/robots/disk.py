@@ -18,6 +18,7 @@ import numpy as np
 
 from nhsim import kinematics as kin
 from nhsim import kinematics_disk as kd
+from nhsim.rate_loop import LinearIO
 from nhsim.metrics import GRAVITY, rms
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
@@ -326,6 +327,14 @@ class _DiskAccessor(Accessor):
 
     def apply(self, effort: np.ndarray) -> None:
         self.ctrl[:, self.motor_ids] = effort
+
+    def linear_io(self) -> LinearIO:
+        """scale * [r phi', theta'] from the rolling and heading hinges; one motor per channel."""
+        model, r = self.robot.model, self.robot.params.r
+        dof = {n: int(model.joint(n).dofadr[0]) for n in (ROLLING, HEADING)}
+        return LinearIO(terms=((0, dof[ROLLING], float(r)), (1, dof[HEADING], 1.0)),
+                        scale=tuple(float(s) for s in self.robot.scale),
+                        outputs=tuple((int(i), c, 1.0) for c, i in enumerate(self.motor_ids)))
 
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
         return {"centre_velocity": self.centre_velocity,

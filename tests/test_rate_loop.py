@@ -1,0 +1,172 @@
+"""The rate loop inside MuJoCo's step (nhsim.rate_loop, nhsim/_native/rate_loop.c) against its plain
+reference, JointRatePID.torque in Python: the same torques, integrals and whole runs, bit for bit.
+
+CI builds the library (``pip install`` compiles it); a machine where it is missing fails here rather
+than silently running the slower Python law.
+"""
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import nhsim
+import nhsim.plants
+from controllers.joint_pid import JointRatePID
+from nhsim import rate_loop
+from nhsim.edits import ModelEdits
+from nhsim.loop import simulate
+from nhsim.plants import MujocoPlant
+from nhsim.robots import DifferentialDrive, describe
+from nhsim.robots.base import RobotState, Views
+from nhsim.scenarios import get_scenario, make_torque_layer
+from nhsim.params import resolve
+
+MODELS = Path(__file__).parent / "models"
+USERS = {"tendon": (MODELS / "tendon_ddr.xml", ("spin_r", "spin_l")),
+         "skid": (MODELS / "skid_clean.xml", ("right_wheel_joint", "left_wheel_joint"))}
+
+
+def make_robot(name):
+    if name in USERS:
+        path, wheels = USERS[name]
+        return DifferentialDrive.from_mjcf(path, wheels=wheels)
+    return describe(name, nhsim.load_model(name))
+
+
+def test_library_is_built_and_every_robot_model_carries_the_instance():
+    assert rate_loop.available(), "nhsim/_native/librate_loop*.so is missing or built against another MuJoCo"
+    for name in ("ddr", "car", "disk", "hopper", "tendon", "skid"):
+        assert rate_loop.instance_of(make_robot(name).model) is not None, name
+
+
+@pytest.mark.parametrize("name", ["ddr", "car", "disk", "tendon", "skid"])
+def test_torques_and_integral_equal_the_python_law_on_random_states(name):
+    """Random joint velocities, targets and integrals, a third of the channels driven past their
+    limit (both directions, with the error pushing further in and pulling out): the ctrl the plugin
+    writes and the integral after the step equal JointRatePID.torque's and the accessor's apply,
+    exactly (tolerance 0). The derivative term (kd > 0) included, over two steps."""
+    robot = make_robot(name)
+    model = robot.model
+    rng = np.random.default_rng(7)
+    k = robot.channels
+    at_limit = 0
+    for trial in range(40):
+        data, ref = mujoco.MjData(model), mujoco.MjData(model)
+        access, ref_access = robot.attach(Views(data, batch=False, model=model)), robot.attach(
+            Views(ref, batch=False, model=model))
+        gains = dict(kp=rng.uniform(0.1, 2.0, k), ki=rng.uniform(0.0, 10.0, k), kd=rng.uniform(0.0, 0.01, k) * (trial % 2),
+                     damping=rng.uniform(0.0, 0.05, k))
+        layer = JointRatePID(targets=lambda u: u, channels=k, torque_limit=robot.torque_limit, **gains)
+        python = JointRatePID(targets=lambda u: u, channels=k, torque_limit=robot.torque_limit, **gains)
+        layer.reset(1), python.reset(1)
+        integral = rng.normal(0.0, 0.5, (1, k)) * (1 + 20 * (rng.random((1, k)) < 0.33))
+        layer.integral[:], python.integral[:] = integral, integral
+        native = rate_loop.NativeRateLoop(model=model, plugin_state=data.plugin_state, io=access.linear_io(),
+                                          count_limit=robot.torque_limit * (1 - 1e-9))
+        native.arm(layer)
+        target = rng.normal(0.0, 20.0, (1, k))
+        qvel = rng.normal(0.0, 10.0, model.nv)
+        data.qvel[:], ref.qvel[:] = qvel, qvel
+        native.period(target)
+        for _ in range(2):
+            mujoco.mj_forward(model, ref)
+            state = RobotState(t=0.0, q=None, u=None, joint_rate=ref_access.joint_rate(), dynamics=None)
+            tau = python.torque(state, target, None, model.opt.timestep)
+            ref_access.apply(tau)
+            mujoco.mj_step(model, data)
+            np.testing.assert_array_equal(data.ctrl, ref.ctrl)
+            mujoco.mj_step(model, ref)
+            np.testing.assert_array_equal(data.qvel, ref.qvel)
+            last, peak, saturated = native.results(layer)
+            np.testing.assert_array_equal(layer.integral, python.integral)
+            np.testing.assert_array_equal(last, tau)
+            at_limit += bool(np.any(np.abs(tau) >= robot.torque_limit))
+    assert at_limit >= 10  # the limit and the anti-windup were exercised (of 80 steps)
+
+
+def run_pair(scenario, robot_name, batch=1, edits=None, **given):
+    """The same run with the rate loop in the step and with the Python law (the plugin's instance
+    hidden from the plant)."""
+    sc = get_scenario(scenario)
+    vals = resolve(sc.all_params, given, scenario=scenario)
+    robot = make_robot(robot_name)
+    start = np.tile(robot.start_configuration(vals), (batch, 1))
+    out = []
+    for native in (True, False):
+        layer = robot.make_layer(vals)
+        if edits is not None and edits.damping is not None:
+            layer.damping = np.asarray(edits.damping)[:, None]
+        kwargs = dict(batch=batch, backend="batch", nthread=2, edits=edits) if batch > 1 else {}
+        original = nhsim.plants.instance_of
+        if not native:
+            nhsim.plants.instance_of = lambda model: None
+        try:
+            plant = MujocoPlant(robot, layer, **kwargs)
+        finally:
+            nhsim.plants.instance_of = original
+        assert (plant.native is not None) == native
+        out.append(simulate(plant, sc.planner(robot.planner_values(vals)), start=start,
+                            duration=min(3.0, vals.get("tf", 3.0) + 0.5), period=0.01))
+    return out
+
+
+@pytest.mark.parametrize("scenario,robot_name,given", [
+    ("ddr-flatness", "ddr", {"tf": 1.0}),          # the book's timing: 18 m/s asked, saturated throughout
+    ("ddr-flatness", "ddr", {"tf": 3.0, "timing": "smooth"}),
+    ("ddr-flatness", "tendon", {"tf": 3.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0)}),
+    ("ddr-flatness", "skid", {"tf": 3.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0)}),
+    ("car-sinusoid", "car", {"scale": 4.0}),
+    ("disk-sinusoid", "disk", {}),
+])
+def test_whole_runs_equal_the_python_law(scenario, robot_name, given):
+    native, python = run_pair(scenario, robot_name, inner="pid", **given)
+    for key in python:
+        np.testing.assert_array_equal(native[key], python[key], err_msg=key)
+    assert np.ptp(native["q"][:, 0, 0]) > 0.05  # it drove
+
+
+def test_book_timing_saturates():
+    """The saturated case above is saturated: the book's tf = 1 s holds a wheel at its limit in
+    most periods."""
+    native, _ = run_pair("ddr-flatness", "ddr", inner="pid", tf=1.0)
+    assert np.mean(native["saturated"] > 0) > 0.3
+
+
+def test_batch_rows_with_their_own_damping_equal_the_python_law():
+    """A batch of four robots, each its own friction, mass and damping (fed forward per row), one
+    Batch.step(nstep=5) per planner period: every row equals the Python law's batch bit for bit."""
+    edits = ModelEdits(friction=[0.2, 0.6, 1.0, 0.05], mass=[8.0, 12.0, 6.0, 8.0], damping=[0.02, 0.05, 0.0, 0.02])
+    native, python = run_pair("ddr-flatness", "ddr", batch=4, edits=edits, inner="pid", tf=2.0,
+                              start=(0.3, -0.2, 2.5))
+    for key in python:
+        np.testing.assert_array_equal(native[key], python[key], err_msg=key)
+
+
+def test_an_unarmed_instance_changes_nothing():
+    """The instance every model carries does nothing until a plant arms it: random bounded
+    controls on the DDR with and without it give the same trajectory bit for bit."""
+    with_instance = nhsim.load_spec("ddr").compile()
+    bare = mujoco.MjSpec.from_file(str(nhsim.models.scene_path("ddr"))).compile()
+    assert with_instance.nplugin == 1 and bare.nplugin == 0
+    rng = np.random.default_rng(3)
+    a, b = mujoco.MjData(with_instance), mujoco.MjData(bare)
+    for _ in range(300):
+        a.ctrl[:] = b.ctrl[:] = rng.uniform(-3, 3, bare.nu)
+        mujoco.mj_step(with_instance, a)
+        mujoco.mj_step(bare, b)
+    np.testing.assert_array_equal(a.qpos, b.qpos)
+    np.testing.assert_array_equal(a.qvel, b.qvel)
+
+
+def test_python_law_runs_where_the_plugin_cannot():
+    """The hopper (RK4 would re-evaluate the law at each of its stages, and its accessor integrates a
+    prediction after every step) and the linearizing layer keep the Python law."""
+    hopper = make_robot("hopper")
+    pid = JointRatePID(targets=hopper.joint_rate_cmd, channels=hopper.channels, torque_limit=hopper.torque_limit)
+    assert MujocoPlant(hopper, pid).native is None
+    ddr = make_robot("ddr")
+    sc = get_scenario("ddr-flatness")
+    fl = make_torque_layer(resolve(sc.all_params, {"inner": "fl"}, scenario=sc.name), ddr)
+    assert MujocoPlant(ddr, fl).native is None
