@@ -6,18 +6,30 @@ Also the pieces every robot's figure shares (:func:`subplots`, :func:`draw_paths
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 __all__ = ["plot_run", "subplots", "draw_paths", "finish_path", "torque_panel", "save_figure"]
 
 
+# Fixed margins (inches) room for tick labels, axis labels, panel titles and the figure's title.
+# A layout engine measures every text's extent before drawing: 2.8 s of a 3.5 s plot.png.
+_MARGIN = {"left": 0.75, "right": 0.2, "bottom": 0.55, "top": 0.95, "wgap": 0.85, "hgap": 0.85}
+
+
 def subplots(rows: int, cols: int, figsize: tuple[float, float]):
-    """(figure, axes) of a run's figure: constrained layout, size in inches."""
-    return plt.subplots(rows, cols, figsize=figsize, constrained_layout=True)
+    """(figure, axes) of a run's figure, size in inches, panels on a fixed grid."""
+    width, height = figsize
+    m = _MARGIN
+    panel_w = (width - m["left"] - m["right"] - (cols - 1) * m["wgap"]) / cols
+    panel_h = (height - m["bottom"] - m["top"] - (rows - 1) * m["hgap"]) / rows
+    # A Figure on the Agg canvas, without pyplot: no figure manager, and a third less to import.
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, gridspec_kw=dict(
+        left=m["left"] / width, right=1 - m["right"] / width, bottom=m["bottom"] / height, top=1 - m["top"] / height,
+        wspace=m["wgap"] / panel_w, hspace=m["hgap"] / panel_h))
 
 
 def draw_paths(a, ideal: np.ndarray, run: np.ndarray, *, plant: str, reference: np.ndarray | None = None) -> None:
@@ -49,13 +61,13 @@ def torque_panel(a, t: np.ndarray, torque: np.ndarray, series: tuple[tuple[str, 
 
 
 def save_figure(fig, file, metrics: dict) -> None:
-    """Titles a run's figure (scenario, example, plant, friction if any, duration), writes it to a
-    PNG file object at 90 dpi and closes it."""
+    """Titles a run's figure (scenario, example, plant, friction if any, duration) and writes it to
+    a PNG file object at 90 dpi."""
     m = metrics
     friction = "" if m["friction"] is None else f", friction {m['friction']:g}"
-    fig.suptitle(f"{m['scenario']} ({m['example']}) on {m['plant']}{friction}, {m['duration_s']:g} s")
+    fig.suptitle(f"{m['scenario']} ({m['example']}) on {m['plant']}{friction}, {m['duration_s']:g} s",
+                 y=1 - 0.2 / fig.get_figheight())
     fig.savefig(file, format="png", dpi=90)
-    plt.close(fig)
 
 
 def plot_run(result, file) -> None:

@@ -277,8 +277,9 @@ def plot_hopper(result: RunResult, file) -> None:
     a = ax[1, 1]
     a.plot(t, T["momentum"], color="tab:orange", label="angular momentum about the COM")
     a.plot(t, T["constraint"], ":", color="k", lw=1, label="I theta' + (m rho^2 + I_l)(theta' + psi')")
-    a.set(xlabel="t (s)", ylabel="kg m^2/s", title=f"momentum residual max {m['momentum_residual_max']:.3g}\n"
-          f"(the leg's own share reaches {m['momentum_scale']:.3g})")
+    a.set(xlabel="t (s)", ylabel="kg m^2/s")
+    a.set_title(f"momentum residual max {m['momentum_residual_max']:.3g} "
+                f"(the leg's own share reaches {m['momentum_scale']:.3g})", fontsize=10)
     a.legend(fontsize=8)
     save_figure(fig, file, m)
 
