@@ -1,8 +1,9 @@
 """Closed-loop cost of the torque stack against raw mj_step, on the same DDR model, in one run.
 
-Prints steps/s for: raw mj_step (constant ctrl), the full closed loop (planner at 100 Hz,
-torque layer and recorder) with the PID layer and with the G^T B linearizing layer, and the
-ratios closed/raw. Aim: ratio >= 0.5 (the stack costs no more than the physics step).
+Prints steps/s and us/step for: raw mj_step (constant ctrl), the full closed loop (planner at
+100 Hz, torque layer and recorder) with the PID layer (inside MuJoCo's step, nhsim.rate_loop, and
+as the plain Python reference) and with the G^T B linearizing layer, and the ratios closed/raw.
+Aims: PID >= 0.8, linearizing >= 0.5.
 
 Usage: python bench/bench_ddr.py [--seconds 20] [--repeat 3]
 """
@@ -34,11 +35,11 @@ def raw_steps_per_s(model: mujoco.MjModel, steps: int) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def closed_loop_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float) -> float:
+def closed_loop_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float, fast: bool = True) -> float:
     scenario = get_scenario("ddr-flatness")
     values = resolve(scenario.all_params, {"tf": seconds, "timing": "smooth", "inner": inner}, scenario=scenario.name)
     robot = describe("ddr", model)
-    plant = MujocoPlant(robot, make_torque_layer(values, robot))
+    plant = MujocoPlant(robot, make_torque_layer(values, robot), fast=fast)
     planner = scenario.planner(values)
     t = time.perf_counter()
     simulate(plant, planner, start=np.zeros((1, 3)), duration=seconds, period=0.01)
@@ -52,11 +53,11 @@ class Hold(Planner):
         return np.tile([0.5, 0.3], (len(pose), 1))
 
 
-def stack_only_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float) -> float:
+def stack_only_steps_per_s(model: mujoco.MjModel, inner: str, seconds: float, fast: bool = True) -> float:
     scenario = get_scenario("ddr-flatness")
     values = resolve(scenario.all_params, {"inner": inner}, scenario=scenario.name)
     robot = describe("ddr", model)
-    plant = MujocoPlant(robot, make_torque_layer(values, robot))
+    plant = MujocoPlant(robot, make_torque_layer(values, robot), fast=fast)
     t = time.perf_counter()
     simulate(plant, Hold(), start=np.zeros((1, 3)), duration=seconds, period=0.01)
     return seconds / model.opt.timestep / (time.perf_counter() - t)
@@ -71,11 +72,12 @@ def main() -> None:
     steps = int(args.seconds / model.opt.timestep)
     raw = max(raw_steps_per_s(model, steps) for _ in range(args.repeat))
     print(f"model ddr, timestep {model.opt.timestep * 1e3:g} ms, {steps} steps per measurement, best of {args.repeat}")
-    print(f"raw mj_step                                       {raw:12,.0f} steps/s  ({1e6 / raw:6.2f} us/step)")
-    for inner in ("pid", "fl"):
+    print(f"raw mj_step                            {raw:10,.0f} steps/s  ({1e6 / raw:6.2f} us/step)")
+    cases = [("pid", True, "PID in the step"), ("pid", False, "PID in Python"), ("fl", True, "G^T B, Python")]
+    for inner, fast, layer in cases:
         for label, fn in (("ddr-flatness planner", closed_loop_steps_per_s), ("constant planner", stack_only_steps_per_s)):
-            closed = max(fn(model, inner, args.seconds) for _ in range(args.repeat))
-            print(f"closed loop, inner={inner:<3} {label:<21} {closed:10,.0f} steps/s  ({1e6 / closed:6.2f} us/step)  "
+            closed = max(fn(model, inner, args.seconds, fast) for _ in range(args.repeat))
+            print(f"{layer:<16} {label:<21} {closed:10,.0f} steps/s  ({1e6 / closed:6.2f} us/step)  "
                   f"ratio {closed / raw:.2f}")
 
 

@@ -113,7 +113,8 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, duration=args.duration, progress=args.progress, **params)
+                       damping=args.damping, motor=args.motor, duration=args.duration, progress=args.progress,
+                       **params)
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
@@ -139,6 +140,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="chassis mass in kg, inertia scaled with it (default: the model's)")
     r.add_argument("--damping", type=float, default=None, metavar="NMS",
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
+    r.add_argument("--motor", default=None, choices=("torque", "dc"),
+                   help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r)
@@ -193,6 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("nhsim: interrupted; files already finished are complete, none are partial", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `nhsim list | head`: the reader left; say nothing more
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

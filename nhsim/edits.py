@@ -17,7 +17,16 @@ from typing import Any
 import mujoco
 import numpy as np
 
-__all__ = ["MODEL_PARAMS", "ModelEdits", "check_model_value", "friction_geoms"]
+__all__ = ["MODEL_PARAMS", "MOTORS", "ModelEdits", "check_model_value", "check_motor", "friction_geoms", "motor_values"]
+
+# The wheels' actuators: "torque" (the model's torque motors, ctrl in N m at the wheel) or "dc" (DC
+# motors through a current-mode driver with a supply limit; constants from the model's "dc_motor"
+# default class). Both take the wheel torque as ctrl, so the torque layers are the same.
+MOTORS = ("torque", "dc")
+DC_MOTOR_CLASS = "dc_motor"
+# The actuator fields a default class's <dcmotor> sets (its datasheet values compiled into them).
+_MOTOR_FIELDS = ("gaintype", "gainprm", "biastype", "biasprm", "dyntype", "dynprm", "gear", "ctrllimited",
+                 "ctrlrange", "forcelimited", "forcerange", "ctrlspec", "actdim", "actearly")
 
 # Model parameters a sweep can set per simulation: name -> (unit, meaning, smallest allowed, strict).
 MODEL_PARAMS = {
@@ -39,6 +48,45 @@ def check_model_value(name: str, value: Any) -> float:
         bound = ">" if strict else ">="
         raise ValueError(f"{name} must be a finite number {bound} {minimum:g} {unit}".rstrip() + f", got {value!r}")
     return value
+
+
+def check_motor(value: Any) -> str:
+    """Validates a ``motor`` choice; raises ValueError naming the choices."""
+    if value not in MOTORS:
+        raise ValueError(f"motor must be one of: {', '.join(MOTORS)}, got {value!r}")
+    return value
+
+
+def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str) -> None:
+    """Makes the robot's wheel actuators DC motors (``motor="dc"``), in place; "torque" leaves them."""
+    if check_motor(motor) == "torque":
+        return
+    if not roles.motors:
+        raise ValueError(f"the {robot} has no wheel motors: motor applies to wheeled robots (ddr, car)")
+    default = spec.find_default(DC_MOTOR_CLASS)
+    if default is None or default.actuator.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR:
+        raise ValueError(f"the {robot} model has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the "
+                         f"DC motors' constants from")
+    for name in roles.motors:
+        actuator = spec.actuator(name)
+        for field in _MOTOR_FIELDS:
+            setattr(actuator, field, getattr(default.actuator, field))
+
+
+def motor_values(model: mujoco.MjModel, roles) -> dict[str, Any]:
+    """The wheels' motor as compiled, for metrics.json (nothing for a robot without wheel motors):
+    "motor" ("torque" or "dc") and, for DC motors, their constants referred to the wheel: motor
+    constant K (V s/rad = N m/A), resistance R (Ohm), supply voltage (V) and the back-EMF's damping
+    K^2/R (N m s/rad)."""
+    if not roles.motors:
+        return {}
+    actuator = model.actuator(roles.motors[0])
+    if actuator.gaintype[0] != mujoco.mjtGain.mjGAIN_DCMOTOR:
+        return {"motor": "torque"}
+    R, K, vmax = (float(actuator.gainprm[i]) for i in (0, 1, 7))
+    gear = float(actuator.gear[0])
+    return {"motor": "dc", "motor_constant_vs_per_rad": K * gear, "motor_resistance_ohm": R, "motor_supply_v": vmax,
+            "backemf_damping_nms": (K * gear) ** 2 / R}
 
 
 def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
@@ -96,15 +144,20 @@ class ModelEdits:
         number, or (B,) numbers for a batch.
       mass: Chassis mass (kg); the chassis inertia is scaled by the same factor.
       damping: Viscous damping of each wheel joint (N m s/rad).
+      motor: The wheels' actuators, one of :data:`MOTORS` (a change of the model's structure: the
+        same for every simulation of a batch, set on the spec before batching); None leaves them.
     """
 
     friction: Any = None
     mass: Any = None
     damping: Any = None
+    motor: str | None = None
 
-    def apply_spec(self, robot_roles, spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    def apply_spec(self, robot_roles, spec: mujoco.MjSpec, *, robot: str = "robot") -> mujoco.MjSpec:
         """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it."""
         roles = robot_roles
+        if self.motor is not None:
+            apply_motor(spec, roles, self.motor, robot=robot)
         if self.friction is not None:
             friction = check_model_value("friction", self.friction)
             for name in friction_geoms(spec.compile(), roles):
@@ -129,6 +182,8 @@ class ModelEdits:
           The values in effect, (B,) each: "friction", "mass" (the chassis'), "damping".
         """
         size, m, roles = sim.nsim, robot.model, robot.roles
+        if self.motor is not None:
+            raise ValueError("a batch's motor is its model's: compile the robot with ModelEdits(motor=...) first")
         friction, mass, damping = (_column(n, v, size) for n, v in
                                    (("friction", self.friction), ("mass", self.mass), ("damping", self.damping)))
         if friction is not None:

@@ -393,6 +393,9 @@ class MujocoPlant:
         self.access = robot.attach(self.backend.views)
         self.hold = SampleAndHold()
         self.native = self._native_loop() if fast else None
+        motors = [robot.model.actuator(n).id for n in robot.roles.motors]
+        views = self.backend.views
+        self._motors = (motors, views.field("actuator_force"), views.field("ctrl")) if motors else None
 
     def _native_loop(self) -> NativeRateLoop | None:
         """The rate loop in MuJoCo's step, where layer, robot, integrator and model allow it."""
@@ -511,5 +514,14 @@ class MujocoPlant:
         return Sample(t=self.t, q=q, u=u, u_cmd=u_cmd.copy(), joint_rate=self.access.joint_rate(),
                       joint_rate_cmd=self.robot.joint_rate_cmd(u_cmd), torque=self.tau.copy(), torque_peak=peak,
                       saturated=saturated, internal=self.hold.internal.copy(),
-                      qpos=self.backend.views.field("qpos").copy(), extras=self.access.sample(q, u, u_cmd),
+                      qpos=self.backend.views.field("qpos").copy(), extras={**self.access.sample(q, u, u_cmd),
+                                                                             **self._motor_sample()},
                       q_ref=q_ref)
+
+    def _motor_sample(self) -> dict[str, np.ndarray]:
+        """The wheel motors' ctrl and the force they delivered at the last step, (B, nmotor) each:
+        equal for torque motors, less where a DC motor's supply ran out."""
+        if self._motors is None:
+            return {}
+        ids, force, ctrl = self._motors
+        return {"motor_force": force[:, ids], "motor_ctrl": ctrl[:, ids]}

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Planner
-from nhsim.edits import ModelEdits
+from nhsim.edits import ModelEdits, check_motor, motor_values
 from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
                         simulate_against_ideal)
 from nhsim.metrics import run_header, run_timing
@@ -35,7 +35,8 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
-        mass: float | None = None, damping: float | None = None, duration: float | None = None,
+        mass: float | None = None, damping: float | None = None, motor: str | None = None,
+        duration: float | None = None,
         batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
@@ -51,6 +52,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       damping: The viscous damping c of each wheel joint (N m s/rad, >= 0); default the model's.
         Friction, mass and damping mean what a sweep sets (:class:`nhsim.edits.ModelEdits`), so a
         sweep's row is reproduced by the run with its friction, mass and damping.
+      motor: The wheels' actuators: "torque" (the model's, default) or "dc" (DC motors through a
+        current-mode driver with a 12 V supply, from the model's ``dc_motor`` default class: the
+        torque asked for until the voltage runs out; :mod:`nhsim.edits`).
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
       progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
@@ -78,7 +82,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
     values = resolve(spec.all_params, params, scenario=spec.name)
-    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping)
+    if motor is not None:
+        check_motor(motor)
+    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, motor=motor)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -99,16 +105,17 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
                       period=period, wall=wall)
 
 
-def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping) -> Robot:
+def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, motor) -> Robot:
     """The run's robot on its compiled model, with the model edits in effect."""
     if own is None:
-        edits = ModelEdits(mass=mass, damping=damping)
-        model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction)).compile()
+        edits = ModelEdits(mass=mass, damping=damping, motor=motor)
+        model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
+                                 robot=spec.robot).compile()
         return describe(spec.robot, model)
-    edits = ModelEdits(friction=friction, mass=mass, damping=damping)
+    edits = ModelEdits(friction=friction, mass=mass, damping=damping, motor=motor)
     if edits == ModelEdits():
         return own
-    return own.rebuild(edits.apply_spec(own.roles, own.source_spec()).compile())
+    return own.rebuild(edits.apply_spec(own.roles, own.source_spec(), robot=own.name).compile())
 
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],
@@ -135,16 +142,31 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     one, one_ideal = robot.named(one), robot.named(one_ideal)
     reference = planner.reference(one["t"])
     metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
-                         period=period, model_values=robot.model_values())
+                         period=period,
+                         model_values={**robot.model_values(), **motor_values(robot.model, robot.roles)})
     metrics.update(robot.header(values=hooks, planner=planner))
     metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference, values=hooks,
                                      planner=planner))
     if wall is not None:
         metrics.update(run_timing(plant=plant, duration=float(one["t"][-1]), wall=wall))
     trajectory = {**core, **robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)}
+    if "motor_force" in one:
+        trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
+        metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+def motor_limited_fraction(force: np.ndarray, ctrl: np.ndarray) -> float:
+    """Fraction of the samples (after the first) in which a wheel motor delivered less torque than
+    its ctrl asked by more than 1e-6 of it (the DC motor's supply running out); 0 for torque motors.
+
+    Args:
+      force: (N, k) delivered actuator forces; ctrl: (N, k) the ctrl applied (both N m).
+    """
+    short = np.abs(force[1:]) < np.abs(ctrl[1:]) * (1 - 1e-6) - 1e-9
+    return float(np.mean(np.any(short, axis=1))) if len(short) else 0.0
 
 
 CORE_KEYS = ("t", "q", "q_ideal", "u", "u_cmd", "u_cmd_ideal", "joint_rate", "joint_rate_cmd", "torque", "qpos",

@@ -60,6 +60,22 @@
         <!-- Torque motor, gear 1: ctrl is the wheel torque in N m, limited to +-3 N m. -->
         <motor gear="1" ctrllimited="true" ctrlrange="-3 3"/>
       </default>
+      <default class="dc_motor">
+        <!-- nhsim run --motor dc: each wheel driven by a DC motor through a current-mode driver
+             (MuJoCo's dcmotor, input "ff": ctrl is the wheel torque asked for, the driver applies
+             V = (R/K) tau + K w, clamped to the 12 V supply). Datasheet class: Pioneer 3-DX drive,
+             12 V permanent-magnet motor, 38.3:1 gearhead; motor stall torque 0.25 N m and no-load
+             speed 590 rad/s (5 630 rpm) at 12 V. Referred to the wheel through the gearhead (lossless,
+             rotor inertia not modelled), which keeps ctrl and the moment arms in wheel torque:
+               stall torque 0.25 x 38.3 = 9.575 N m, no-load speed 590 / 38.3 = 15.40 rad/s (1.50 m/s),
+               K = 12 / 15.40 = 0.779 V s/rad, R = K 12 / 9.575 = 0.977 Ohm,
+               back-EMF damping K^2/R = 9.575 / 15.40 = 0.622 N m s/rad.
+             Driven open-loop by a voltage, a wheel sees Eq. 14.31's c = 0.02 (bearings, the joint's
+             damping) + 0.622; the driver cancels the back-EMF until the supply runs out: at 1.2 m/s
+             (12.3 rad/s) the wheel gets at most 1.93 N m. -->
+        <dcmotor gear="1" nominal="12 9.575 15.4" input="ff" controller="0 0 0 0 0 12"
+                 ctrllimited="true" ctrlrange="-3 3"/>
+      </default>
     </default>
   </default>
 

@@ -33,12 +33,14 @@ class Roles:
       wheel_joints: The joints whose damping ``damping`` sets.
       wheel_geoms: The collision geoms that touch the floor and roll.
       floor: The floor geom (None for a scene without one).
+      motors: The wheels' actuators, which ``motor`` sets (torque motors or DC motors).
     """
 
     chassis: str
     wheel_joints: tuple[str, ...]
     wheel_geoms: tuple[str, ...]
     floor: str | None = "floor"
+    motors: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass

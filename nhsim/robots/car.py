@@ -292,7 +292,7 @@ class Car(Robot):
     driven = (0,)
     reads_step_fields = True  # the steering servo's force
     roles = Roles(chassis=CHASSIS, wheel_joints=(*REAR_WHEELS, *FRONT_WHEELS),
-                  wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)))
+                  wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)), motors=MOTORS)
 
     def read_params(self, model: mujoco.MjModel) -> CarParams:
         return car_params(model)

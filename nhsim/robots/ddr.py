@@ -276,7 +276,7 @@ def _builtin_layout(model: mujoco.MjModel) -> DDRLayout:
     return DDRLayout(free_body=CHASSIS, free_qposadr=int(root.qposadr[0]), free_dofadr=int(root.dofadr[0]),
                      wheel_joints=WHEEL_JOINTS, actuators=MOTORS, height=float(model.body(CHASSIS).pos[2]),
                      roles=Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
-                                 wheel_geoms=("right_wheel_collision", "left_wheel_collision")))
+                                 wheel_geoms=("right_wheel_collision", "left_wheel_collision"), motors=MOTORS))
 
 
 def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
@@ -299,7 +299,7 @@ def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
         forward=clean(forward), quat0=tuple(float(x) for x in data.xquat[body]), height=float(p[2]),
         W_pinv=tuple(tuple(float(x) for x in row) for row in d.W_pinv),
         roles=Roles(chassis=named, wheel_joints=d.wheel_joints, wheel_geoms=tuple(g for gs in d.wheel_geoms for g in gs),
-                    floor=d.floor_geom))
+                    floor=d.floor_geom, motors=tuple(d.actuators)))
 
 
 class DifferentialDrive(Robot):
@@ -318,8 +318,8 @@ class DifferentialDrive(Robot):
 
     name = "ddr"
     n = 3
-    roles = Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
-                  wheel_geoms=("right_wheel_collision", "left_wheel_collision"))  # nhsim's DDR; a user's: its layout's
+    roles = Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS, wheel_geoms=("right_wheel_collision", "left_wheel_collision"),
+                  motors=MOTORS)  # nhsim's DDR; a user's: its layout's
 
     def __init__(self, model: mujoco.MjModel, *, description=None):
         self.description = description

@@ -193,7 +193,7 @@ class Disk(Robot):
 
     name = "disk"
     n = 4
-    roles = Roles(chassis=BODY, wheel_joints=(ROLLING,), wheel_geoms=(COLLISION,))
+    roles = Roles(chassis=BODY, wheel_joints=(ROLLING,), wheel_geoms=(COLLISION,))  # its torques are no wheel motors
 
     def read_params(self, model: mujoco.MjModel) -> DiskParams:
         return disk_params(model)
