@@ -113,14 +113,19 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, motor=args.motor, duration=args.duration, progress=args.progress,
-                       **params)
+                       damping=args.damping, motor=args.motor, feedback=args.feedback,
+                       encoder_noise=args.encoder_noise, seed=args.seed, duration=args.duration,
+                       progress=args.progress, **params)
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
           f"drift {m['drift_final_m']:.4g} m (max {m['drift_max_m']:.4g} m), "
           f"lateral slip max {1e3 * m['lateral_slip_max_mps']:.3g} mm/s"
           + (f", goal error {m['goal_error_m']:.4g} m" if m["goal_error_m"] is not None else ""))
+    if m.get("feedback") == "odometry":
+        believed = m["believed_goal_error_m"]
+        print(f"odometry: {m['odometry_drift_final_m']:.4g} m from where the robot believes it is"
+              + (f" (it believes it is {believed:.4g} m from the goal)" if believed is not None else ""))
     print(f"wrote {out}/metrics.json, trajectory.npz, plot.png" + (", video.mp4" if video is not None else ""))
     return 0
 
@@ -142,6 +147,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
     r.add_argument("--motor", default=None, choices=("torque", "dc"),
                    help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
+    r.add_argument("--feedback", default="truth", choices=("truth", "odometry"),
+                   help="the pose the planner reads: MuJoCo's (default) or dead reckoning of the wheel encoders")
+    r.add_argument("--encoder-noise", type=float, default=0.0, metavar="RAD",
+                   help="with --feedback odometry: Gaussian noise on each encoder reading (rad)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the encoder noise")
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r)

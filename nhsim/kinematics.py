@@ -110,6 +110,34 @@ def wheels_to_unicycle(wheel_speeds: np.ndarray, *, r: float, b: float) -> np.nd
     return out
 
 
+def dead_reckon(pose: np.ndarray, wheel_angle_step: np.ndarray, *, r: float, b: float) -> np.ndarray:
+    """Odometry: the pose after each wheel turned by the given angles, integrated along the arc.
+
+    The axle midpoint travels ds = r (dR + dL) / 2 while the heading turns dtheta = r (dR - dL) / (2 b);
+    along a circular arc (constant wheel rates over the step) the chord has length ds sinc(dtheta / 2)
+    at the midpoint heading theta + dtheta / 2.
+
+    Args:
+      pose: (B, 3) believed poses (m, m, rad).
+      wheel_angle_step: (B, 2) [right, left] encoder increments (rad), forward positive.
+      r: Wheel radius assumed (m).
+      b: Half the track assumed (m).
+
+    Returns:
+      (B, 3) the believed poses after the step, heading continuous.
+    """
+    d = np.asarray(wheel_angle_step, dtype=float)
+    ds = 0.5 * r * (d[:, 0] + d[:, 1])
+    dtheta = 0.5 * r * (d[:, 0] - d[:, 1]) / b
+    chord = ds * np.sinc(dtheta / (2 * np.pi))  # np.sinc(x) = sin(pi x) / (pi x)
+    heading = pose[:, 2] + 0.5 * dtheta
+    out = np.empty_like(pose, dtype=float)
+    out[:, 0] = pose[:, 0] + chord * np.cos(heading)
+    out[:, 1] = pose[:, 1] + chord * np.sin(heading)
+    out[:, 2] = pose[:, 2] + dtheta
+    return out
+
+
 def unicycle_to_wheels(u: np.ndarray, *, r: float, b: float) -> np.ndarray:
     """Inverse of :func:`wheels_to_unicycle`: (B, 2) [v, omega] to (B, 2) [right, left] rad/s."""
     u = np.asarray(u, dtype=float)

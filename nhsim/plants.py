@@ -25,7 +25,9 @@ from nhsim.integrate import Prescribed, closed_loop, command_each
 from nhsim.rate_loop import NativeRateLoop, instance_of
 from nhsim.robots.base import Accessor, Robot, RobotState, Views
 
-__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold"]
+__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold", "FEEDBACK"]
+
+FEEDBACK = ("truth", "odometry")  # what the planner reads on physics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -361,6 +363,14 @@ class MujocoPlant:
         the robot declares its channels as linear maps: the same arithmetic as the layer's
         ``torque`` (tested bit for bit), on either backend. Otherwise, and with ``fast=False``,
         the layer's ``torque`` runs in Python every step.
+      feedback: What the planner reads: "truth" (the pose MuJoCo has) or "odometry" (dead reckoning
+        of the wheel encoders with the robot's assumed parameters, from the true start, as a real
+        robot does; :meth:`nhsim.robots.Robot.dead_reckon`). Samples record the belief as
+        ``q_odometry``.
+      encoder_noise: With odometry, the standard deviation (rad) of Gaussian noise on each encoder
+        reading.
+      seed: The encoder noise's seed; every robot of a batch gets the same sequence, so a row
+        equals the single run.
 
     Attributes:
       failures: (B,) None, or the reason a batch row diverged.
@@ -370,7 +380,7 @@ class MujocoPlant:
 
     def __init__(self, robot: Robot, torque_layer: TorqueController, *, batch: int = 1, backend: str | None = None,
                  edits: ModelEdits | None = None, nthread: int = 0, persistent: bool | None = None,
-                 fast: bool = True):
+                 fast: bool = True, feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0):
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
         if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
@@ -378,6 +388,14 @@ class MujocoPlant:
         backend = ("single" if batch == 1 and edits is None else "batch") if backend is None else backend
         if backend not in ("single", "batch") or (backend == "single" and (batch != 1 or edits is not None)):
             raise ValueError(f"backend must be 'batch', or 'single' for one robot with no edits, got {backend!r}")
+        if feedback not in FEEDBACK:
+            raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
+        if isinstance(encoder_noise, bool) or not (isinstance(encoder_noise, (int, float)) and
+                                                   math.isfinite(encoder_noise) and encoder_noise >= 0):
+            raise ValueError(f"encoder_noise must be a finite number >= 0 (rad), got {encoder_noise!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
+        self.feedback, self.encoder_noise, self.seed = feedback, float(encoder_noise), seed
         self.robot, self.model, self.torque_layer = robot, robot.model, torque_layer
         self.params = robot.params
         self.dt = float(self.model.opt.timestep)
@@ -391,6 +409,8 @@ class MujocoPlant:
             self.backend = _Batch(self.model, needs=needs, batch=batch, nthread=nthread, persistent=persistent)
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)
+        if feedback == "odometry" and self.access.encoders() is None:
+            robot.dead_reckon(np.zeros((1, robot.n)), np.zeros((1, robot.channels)))  # raises: no odometry
         self.hold = SampleAndHold()
         self.native = self._native_loop() if fast else None
         motors = [robot.model.actuator(n).id for n in robot.roles.motors]
@@ -437,6 +457,10 @@ class MujocoPlant:
             self.native.arm(self.torque_layer)
         self.tau = np.zeros((self.size, self.robot.channels))
         self.hold.reset(planner, start)
+        if self.feedback == "odometry":
+            self.belief = start.copy()
+            self.noise = [np.random.default_rng(self.seed) for _ in range(self.size)]
+            self.encoder = self._encoders()
         return self._sample_planner(planner, None, np.zeros((self.size, self.robot.channels)), np.zeros(self.size))
 
     @property
@@ -500,6 +524,10 @@ class MujocoPlant:
         native.period(layer.targets(self.hold.u_cmd))
         self.backend.step(nsteps)
         self.tau, peak, saturated = native.results(layer)
+        # The plugin wrote ctrl inside MuJoCo's step; a batch's ctrl array holds what Python last
+        # wrote. Writing the last torques back (the same arithmetic) leaves ctrl as the step had it
+        # on either backend; the next step recomputes it anyway.
+        self.access.apply(self.tau)
         return peak, saturated
 
     def _sample_planner(self, planner: Planner, period: float | None, peak: np.ndarray,
@@ -508,15 +536,30 @@ class MujocoPlant:
         reports the period's Sample."""
         q, u = self._read()
         self.theta = q[:, self.robot.heading].copy()
-        u_cmd = self.hold.sample(planner, self.t, q, period)
+        # The motors first: a robot's sample may recompute the velocity stage, where the native rate
+        # loop writes the next step's ctrl.
+        extras = self._motor_sample()
+        if self.feedback == "odometry":
+            if period is not None:
+                encoder = self._encoders()
+                self.belief = self.robot.dead_reckon(self.belief, encoder - self.encoder)
+                self.encoder = encoder
+            extras["q_odometry"] = self.belief.copy()
+        u_cmd = self.hold.sample(planner, self.t, q if self.feedback == "truth" else self.belief, period)
         self.access.command(u_cmd)
         q_ref = _rows(planner.reference_at(self.t)[0], self.size) if isinstance(planner, OpenLoopPlanner) else None
         return Sample(t=self.t, q=q, u=u, u_cmd=u_cmd.copy(), joint_rate=self.access.joint_rate(),
                       joint_rate_cmd=self.robot.joint_rate_cmd(u_cmd), torque=self.tau.copy(), torque_peak=peak,
                       saturated=saturated, internal=self.hold.internal.copy(),
-                      qpos=self.backend.views.field("qpos").copy(), extras={**self.access.sample(q, u, u_cmd),
-                                                                             **self._motor_sample()},
+                      qpos=self.backend.views.field("qpos").copy(), extras={**self.access.sample(q, u, u_cmd), **extras},
                       q_ref=q_ref)
+
+    def _encoders(self) -> np.ndarray:
+        """The encoders' readings now, (B, k) rad, with their noise."""
+        angles = self.access.encoders()
+        if self.encoder_noise > 0:
+            angles = angles + np.stack([g.normal(0.0, self.encoder_noise, angles.shape[1]) for g in self.noise])
+        return angles
 
     def _motor_sample(self) -> dict[str, np.ndarray]:
         """The wheel motors' ctrl and the force they delivered at the last step, (B, nmotor) each:
@@ -524,4 +567,4 @@ class MujocoPlant:
         if self._motors is None:
             return {}
         ids, force, ctrl = self._motors
-        return {"motor_force": force[:, ids], "motor_ctrl": ctrl[:, ids]}
+        return {"motor_force": force[:, ids], "motor_ctrl": ctrl[:, ids]}  # fancy indexing: copies

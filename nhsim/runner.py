@@ -14,7 +14,7 @@ from nhsim.loop import (check_batch, check_duration, check_run_work, check_timin
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
-from nhsim.plants import IdealPlant, MujocoPlant
+from nhsim.plants import FEEDBACK, IdealPlant, MujocoPlant
 from nhsim.results import RunResult
 from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario
@@ -36,7 +36,7 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
         mass: float | None = None, damping: float | None = None, motor: str | None = None,
-        duration: float | None = None,
+        feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, duration: float | None = None,
         batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
@@ -55,6 +55,12 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       motor: The wheels' actuators: "torque" (the model's, default) or "dc" (DC motors through a
         current-mode driver with a 12 V supply, from the model's ``dc_motor`` default class: the
         torque asked for until the voltage runs out; :mod:`nhsim.edits`).
+      feedback: What the planner reads on physics: "truth" (default) or "odometry" (dead reckoning
+        of the wheel encoders, as a real robot; the DDR): metrics then report where the robot
+        believed it was (``believed_goal_error_m``) and how far that was from where it was
+        (``odometry_drift_final_m``).
+      encoder_noise: With odometry, Gaussian noise on each encoder reading (rad, standard deviation).
+      seed: The encoder noise's seed.
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
       progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
@@ -84,6 +90,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     values = resolve(spec.all_params, params, scenario=spec.name)
     if motor is not None:
         check_motor(motor)
+    if feedback not in FEEDBACK:
+        raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
     robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, motor=motor)
     model = robot_.model
     hooks = robot_.planner_values(values)
@@ -98,7 +106,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch),
+        plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch, feedback=feedback,
+                                   encoder_noise=encoder_noise, seed=seed),
         IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period,
         progress=progress)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
@@ -153,9 +162,22 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     if "motor_force" in one:
         trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
         metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
+    metrics["feedback"] = None if plant != "mujoco" else "truth"
+    if "q_odometry" in one:
+        trajectory["q_odometry"] = one["q_odometry"]
+        metrics.update(odometry_metrics(core["q"], one["q_odometry"], spec.goal(hooks)))
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+def odometry_metrics(q: np.ndarray, belief: np.ndarray, goal: np.ndarray | None) -> dict[str, Any]:
+    """Where the robot believed it was against where it was, (N, n) each: the position gap at the
+    end and its largest (m), the heading gap at the end (rad), and the believed goal error (m)."""
+    gap = np.linalg.norm(q[:, :2] - belief[:, :2], axis=1)
+    return {"feedback": "odometry", "odometry_drift_final_m": float(gap[-1]), "odometry_drift_max_m": float(gap.max()),
+            "odometry_heading_error_final_rad": float(q[-1, 2] - belief[-1, 2]),
+            "believed_goal_error_m": None if goal is None else float(np.linalg.norm(belief[-1, :2] - goal[:2]))}
 
 
 def motor_limited_fraction(force: np.ndarray, ctrl: np.ndarray) -> float:

@@ -195,6 +195,11 @@ class Accessor(abc.ABC):
         current): per-step bookkeeping such as a prediction integrated along the path taken.
         An accessor that overrides it keeps its robot's rate loop in Python."""
 
+    def encoders(self) -> np.ndarray | None:
+        """(B, k) the angles a real robot's encoders read (rad), or None for a robot without
+        odometry (:meth:`Robot.dead_reckon`)."""
+        return None
+
     def linear_io(self) -> LinearIO | None:
         """The torque channels as fixed linear maps (joint rates from qvel, ctrl from the efforts),
         operation for operation those of :meth:`joint_rate` and :meth:`apply`, for the rate loop
@@ -342,6 +347,12 @@ class Robot(abc.ABC):
         """The robot's own entries of metrics.json, after the common head (its parameters)."""
         del values, planner
         return {}
+
+    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray) -> np.ndarray:
+        """Odometry: the (B, n) believed configurations after the encoders moved by (B, k) angles,
+        with the parameters the planner and torque layer assume. A robot with :meth:`Accessor.encoders`
+        implements it."""
+        raise ValueError(f"the {self.name} has no odometry: feedback='odometry' applies to the ddr")
 
     def make_layer(self, values: dict[str, Any]) -> Any:
         """The torque layer a scenario's ``inner`` names, with this robot's limits and the scenario's

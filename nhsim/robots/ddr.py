@@ -376,6 +376,9 @@ class DifferentialDrive(Robot):
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
 
+    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray) -> np.ndarray:
+        return kin.dead_reckon(q, encoder_step, r=self.params.r, b=self.params.b)
+
     def model_values(self) -> dict[str, float]:
         if self.description is None:
             return ddr_model_values(self.model)
@@ -571,6 +574,11 @@ class _DDRAccessor(Accessor):
         m = self.ctrl_map
         outputs = tuple((i, c, float(m[j, c])) for j, i in enumerate(ids) for c in (0, 1))
         return LinearIO(terms=terms, scale=tuple(float(s) for s in self.sign), outputs=outputs)
+
+    def encoders(self) -> np.ndarray:
+        """The wheel angles [right, left] (rad), forward positive."""
+        angles = np.concatenate([self.wheel_qpos[0], self.wheel_qpos[1]], axis=1)
+        return angles if self.simple else self.sign * angles
 
     def sample(self, q: np.ndarray, u: np.ndarray, u_cmd: np.ndarray) -> dict[str, np.ndarray]:
         p = self.robot.params
