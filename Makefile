@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_ddr.py
 	$(PY) bench/bench_sweep.py
 	$(PY) bench/bench_video.py
+	$(PY) bench/bench_cli.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -113,7 +113,7 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, motor=args.motor, feedback=args.feedback,
+                       damping=args.damping, com_offset=args.com_offset, motor=args.motor, feedback=args.feedback,
                        encoder_noise=args.encoder_noise, seed=args.seed, duration=args.duration,
                        progress=args.progress, **params)
     result.save(out, video=video is not None, **(video or {}))
@@ -145,6 +145,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="chassis mass in kg, inertia scaled with it (default: the model's)")
     r.add_argument("--damping", type=float, default=None, metavar="NMS",
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
+    r.add_argument("--com-offset", type=float, default=None, metavar="M",
+                   help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
     r.add_argument("--motor", default=None, choices=("torque", "dc"),
                    help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
     r.add_argument("--feedback", default="truth", choices=("truth", "odometry"),

@@ -17,7 +17,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-__all__ = ["MODEL_PARAMS", "MOTORS", "ModelEdits", "check_model_value", "check_motor", "friction_geoms", "motor_values"]
+__all__ = ["MODEL_PARAMS", "MOTORS", "ModelEdits", "chassis_values", "check_model_value", "check_motor", "friction_geoms",
+           "motor_values"]
 
 # The wheels' actuators: "torque" (the model's torque motors, ctrl in N m at the wheel) or "dc" (DC
 # motors through a current-mode driver with a supply limit; constants from the model's "dc_motor"
@@ -33,6 +34,8 @@ MODEL_PARAMS = {
     "friction": ("", "sliding friction coefficient in effect at the wheel-floor contact", 0.0, True),
     "mass": ("kg", "chassis mass; its inertia scales with it (same shape, uniform density)", 0.0, True),
     "damping": ("N m s/rad", "viscous damping c of each wheel joint (Eq. 14.31)", 0.0, False),
+    "com_offset": ("m", "chassis centre of mass moved ahead (+) or behind (-) of where the model has it (the "
+                   "DDR's: over the axle), along the robot's forward axis", -math.inf, False),
 }
 
 
@@ -87,6 +90,12 @@ def motor_values(model: mujoco.MjModel, roles) -> dict[str, Any]:
     gear = float(actuator.gear[0])
     return {"motor": "dc", "motor_constant_vs_per_rad": K * gear, "motor_resistance_ohm": R, "motor_supply_v": vmax,
             "backemf_damping_nms": (K * gear) ** 2 / R}
+
+
+def chassis_values(model: mujoco.MjModel, roles) -> dict[str, float]:
+    """The chassis' centre of mass ahead of its body origin along the robot's forward axis (m), as
+    compiled, for metrics.json (nhsim's DDR: ahead of the axle; ``com_offset`` moves it)."""
+    return {"chassis_com_ahead_m": float(model.body(roles.chassis).ipos @ np.asarray(roles.forward))}
 
 
 def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
@@ -146,12 +155,16 @@ class ModelEdits:
       damping: Viscous damping of each wheel joint (N m s/rad).
       motor: The wheels' actuators, one of :data:`MOTORS` (a change of the model's structure: the
         same for every simulation of a batch, set on the spec before batching); None leaves them.
+      com_offset: The chassis' centre of mass moved by this distance (m) along the robot's forward
+        axis (``Roles.forward``): ahead of the axle for nhsim's DDR, whose chassis has it over the
+        axle. Its inertia about the centre of mass is kept.
     """
 
     friction: Any = None
     mass: Any = None
     damping: Any = None
     motor: str | None = None
+    com_offset: Any = None
 
     def apply_spec(self, robot_roles, spec: mujoco.MjSpec, *, robot: str = "robot") -> mujoco.MjSpec:
         """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it."""
@@ -173,6 +186,14 @@ class ModelEdits:
             for name in roles.wheel_joints:
                 joint = spec.joint(name)
                 joint.damping = [damping, *joint.damping[1:]]
+        if self.com_offset is not None:
+            offset = check_model_value("com_offset", self.com_offset)
+            # The compiled inertial (mass, frame, inertia), made explicit, its position moved.
+            compiled = spec.compile().body(roles.chassis)
+            body = spec.body(roles.chassis)
+            body.explicitinertial = True
+            body.mass, body.inertia, body.iquat = float(compiled.mass[0]), compiled.inertia.copy(), compiled.iquat.copy()
+            body.ipos = compiled.ipos + offset * np.asarray(roles.forward)
         return spec
 
     def apply_batch(self, robot, sim) -> dict[str, np.ndarray]:
@@ -184,8 +205,9 @@ class ModelEdits:
         size, m, roles = sim.nsim, robot.model, robot.roles
         if self.motor is not None:
             raise ValueError("a batch's motor is its model's: compile the robot with ModelEdits(motor=...) first")
-        friction, mass, damping = (_column(n, v, size) for n, v in
-                                   (("friction", self.friction), ("mass", self.mass), ("damping", self.damping)))
+        friction, mass, damping, offset = (_column(n, v, size) for n, v in
+                                           (("friction", self.friction), ("mass", self.mass),
+                                            ("damping", self.damping), ("com_offset", self.com_offset)))
         if friction is not None:
             for name in friction_geoms(m, roles):
                 values = np.tile(m.geom(name).friction, (size, 1))
@@ -198,7 +220,9 @@ class ModelEdits:
         if damping is not None:
             for name in roles.wheel_joints:
                 sim.joint(name).damping = damping[:, None]
-        if mass is not None or damping is not None:
+        if offset is not None:
+            sim.body(roles.chassis).ipos = m.body(roles.chassis).ipos[None, :] + offset[:, None] * np.asarray(roles.forward)
+        if mass is not None or damping is not None or offset is not None:
             sim.set_const()  # invweight0 and the other constants the mass enters
         out = {}
         if roles.floor is not None:
@@ -207,4 +231,5 @@ class ModelEdits:
         out["mass"] = np.full(size, m.body(roles.chassis).mass[0]) if mass is None else mass
         wheel_damping = float(np.ravel(m.joint(roles.wheel_joints[0]).damping)[0])
         out["damping"] = np.full(size, wheel_damping) if damping is None else damping
+        out["com_offset"] = np.zeros(size) if offset is None else offset
         return out

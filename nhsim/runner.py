@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Planner
-from nhsim.edits import ModelEdits, check_motor, motor_values
+from nhsim.edits import ModelEdits, chassis_values, check_motor, motor_values
 from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
                         simulate_against_ideal)
 from nhsim.metrics import run_header, run_timing
@@ -35,7 +35,8 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
-        mass: float | None = None, damping: float | None = None, motor: str | None = None,
+        mass: float | None = None, damping: float | None = None, com_offset: float | None = None,
+        motor: str | None = None,
         feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, duration: float | None = None,
         batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
@@ -52,6 +53,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       damping: The viscous damping c of each wheel joint (N m s/rad, >= 0); default the model's.
         Friction, mass and damping mean what a sweep sets (:class:`nhsim.edits.ModelEdits`), so a
         sweep's row is reproduced by the run with its friction, mass and damping.
+      com_offset: Moves the chassis' centre of mass ahead (m, negative: behind) along the robot's
+        forward axis (nhsim's DDR has it over the axle); the ideal model, the planner and the PID
+        know nothing of it, the G^T B layer reads it in M and C.
       motor: The wheels' actuators: "torque" (the model's, default) or "dc" (DC motors through a
         current-mode driver with a 12 V supply, from the model's ``dc_motor`` default class: the
         torque asked for until the voltage runs out; :mod:`nhsim.edits`).
@@ -92,7 +96,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         check_motor(motor)
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
-    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, motor=motor)
+    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -114,14 +118,14 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
                       period=period, wall=wall)
 
 
-def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, motor) -> Robot:
+def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_offset, motor) -> Robot:
     """The run's robot on its compiled model, with the model edits in effect."""
     if own is None:
-        edits = ModelEdits(mass=mass, damping=damping, motor=motor)
+        edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor)
         model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
                                  robot=spec.robot).compile()
         return describe(spec.robot, model)
-    edits = ModelEdits(friction=friction, mass=mass, damping=damping, motor=motor)
+    edits = ModelEdits(friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor)
     if edits == ModelEdits():
         return own
     return own.rebuild(edits.apply_spec(own.roles, own.source_spec(), robot=own.name).compile())
@@ -152,7 +156,8 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     reference = planner.reference(one["t"])
     metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
                          period=period,
-                         model_values={**robot.model_values(), **motor_values(robot.model, robot.roles)})
+                         model_values={**robot.model_values(), **chassis_values(robot.model, robot.roles),
+                                       **motor_values(robot.model, robot.roles)})
     metrics.update(robot.header(values=hooks, planner=planner))
     metrics.update(robot.run_metrics(one, one_ideal, goal=spec.goal(hooks), reference=reference, values=hooks,
                                      planner=planner))

@@ -34,6 +34,8 @@ class Roles:
       wheel_geoms: The collision geoms that touch the floor and roll.
       floor: The floor geom (None for a scene without one).
       motors: The wheels' actuators, which ``motor`` sets (torque motors or DC motors).
+      forward: The robot's forward direction in the chassis body's frame, along which
+        ``com_offset`` moves the chassis' centre of mass.
     """
 
     chassis: str
@@ -41,6 +43,7 @@ class Roles:
     wheel_geoms: tuple[str, ...]
     floor: str | None = "floor"
     motors: tuple[str, ...] = ()
+    forward: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
 
 @dataclasses.dataclass

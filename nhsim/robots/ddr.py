@@ -299,7 +299,7 @@ def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
         forward=clean(forward), quat0=tuple(float(x) for x in data.xquat[body]), height=float(p[2]),
         W_pinv=tuple(tuple(float(x) for x in row) for row in d.W_pinv),
         roles=Roles(chassis=named, wheel_joints=d.wheel_joints, wheel_geoms=tuple(g for gs in d.wheel_geoms for g in gs),
-                    floor=d.floor_geom, motors=tuple(d.actuators)))
+                    floor=d.floor_geom, motors=tuple(d.actuators), forward=clean(forward)))
 
 
 class DifferentialDrive(Robot):
