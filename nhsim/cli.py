@@ -24,6 +24,13 @@ class _Parser(argparse.ArgumentParser):
         raise _Usage(f"{message} (see '{self.prog} --help')")
 
 
+def _fractions(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes fractions separated by commas, e.g. 0.01,-0.01, got {text!r}") from None
+
+
 def _parse_sets(scenario, pairs: list[str]) -> dict:
     params = {p.name: p for p in scenario.all_params}
     values = {}
@@ -113,7 +120,8 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, com_offset=args.com_offset, motor=args.motor, feedback=args.feedback,
+                       damping=args.damping, com_offset=args.com_offset, wheel_radius_error=args.wheel_radius_error,
+                       motor=args.motor, feedback=args.feedback,
                        encoder_noise=args.encoder_noise, seed=args.seed, duration=args.duration,
                        progress=args.progress, **params)
     result.save(out, video=video is not None, **(video or {}))
@@ -147,6 +155,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
     r.add_argument("--com-offset", type=float, default=None, metavar="M",
                    help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
+    r.add_argument("--wheel-radius-error", type=_fractions, default=None, metavar="R,L",
+                   help="the model's wheels larger by these fractions (negative: smaller) than the radius assumed")
     r.add_argument("--motor", default=None, choices=("torque", "dc"),
                    help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
     r.add_argument("--feedback", default="truth", choices=("truth", "odometry"),

@@ -17,8 +17,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-__all__ = ["MODEL_PARAMS", "MOTORS", "ModelEdits", "chassis_values", "check_model_value", "check_motor", "friction_geoms",
-           "motor_values"]
+__all__ = ["MODEL_PARAMS", "MOTORS", "ModelEdits", "apply_wheel_radius_error", "chassis_values", "check_model_value",
+           "check_motor", "check_wheel_radius_error", "friction_geoms", "motor_values"]
 
 # The wheels' actuators: "torque" (the model's torque motors, ctrl in N m at the wheel) or "dc" (DC
 # motors through a current-mode driver with a supply limit; constants from the model's "dc_motor"
@@ -90,6 +90,36 @@ def motor_values(model: mujoco.MjModel, roles) -> dict[str, Any]:
     gear = float(actuator.gear[0])
     return {"motor": "dc", "motor_constant_vs_per_rad": K * gear, "motor_resistance_ohm": R, "motor_supply_v": vmax,
             "backemf_damping_nms": (K * gear) ** 2 / R}
+
+
+def check_wheel_radius_error(value: Any, roles, *, robot: str) -> tuple[float, ...]:
+    """Validates ``wheel_radius_error``: one fraction per wheel geom (the DDR's: right, left), each
+    in (-0.5, 0.5); raises ValueError naming what is expected."""
+    wheels = len(roles.wheel_geoms)
+    try:
+        values = tuple(float(v) for v in np.atleast_1d(np.asarray(value, dtype=float)))
+    except (TypeError, ValueError):
+        values = ()
+    if not wheels or len(values) != wheels or not all(math.isfinite(v) and -0.5 < v < 0.5 for v in values):
+        what = f"{wheels} fractions, one per wheel ({', '.join(roles.wheel_geoms)})" if wheels else "wheels"
+        raise ValueError(f"wheel_radius_error for the {robot} needs {what}, each between -0.5 and 0.5, "
+                         f"got {value!r}")
+    return values
+
+
+def apply_wheel_radius_error(spec: mujoco.MjSpec, roles, error: tuple[float, ...]) -> None:
+    """Scales each wheel's collision geom by 1 + its error (its rolling radius: the size components
+    equal to the largest) and raises its wheel body by the radius gained, in place: the wheel
+    still touches the floor where it did, so the chassis stays level on its casters (a robot built
+    for its wheels, whose software assumes another radius)."""
+    compiled = spec.compile()
+    for name, e in zip(roles.wheel_geoms, error):
+        geom = spec.geom(name)
+        size = np.array(geom.size, dtype=float)
+        radius = size.max()
+        geom.size = np.where(size == radius, radius * (1 + e), size)
+        body = spec.body(compiled.body(compiled.geom(name).bodyid[0]).name)
+        body.pos = np.asarray(body.pos) + np.array([0.0, 0.0, radius * e])
 
 
 def chassis_values(model: mujoco.MjModel, roles) -> dict[str, float]:

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Planner
-from nhsim.edits import ModelEdits, chassis_values, check_motor, motor_values
+from nhsim.edits import (ModelEdits, apply_wheel_radius_error, chassis_values, check_motor, check_wheel_radius_error,
+                         motor_values)
 from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
                         simulate_against_ideal)
 from nhsim.metrics import run_header, run_timing
@@ -36,7 +37,7 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
         mass: float | None = None, damping: float | None = None, com_offset: float | None = None,
-        motor: str | None = None,
+        wheel_radius_error: tuple[float, ...] | None = None, motor: str | None = None,
         feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, duration: float | None = None,
         batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
@@ -56,6 +57,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       com_offset: Moves the chassis' centre of mass ahead (m, negative: behind) along the robot's
         forward axis (nhsim's DDR has it over the axle); the ideal model, the planner and the PID
         know nothing of it, the G^T B layer reads it in M and C.
+      wheel_radius_error: Fractions (right, left for the DDR) by which the model's wheels are larger
+        (negative: smaller) than the radius the planner, the torque layers and odometry assume.
       motor: The wheels' actuators: "torque" (the model's, default) or "dc" (DC motors through a
         current-mode driver with a 12 V supply, from the model's ``dc_motor`` default class: the
         torque asked for until the voltage runs out; :mod:`nhsim.edits`).
@@ -97,6 +100,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
     robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor)
+    if wheel_radius_error is not None:
+        robot_ = _mismatched(robot_, spec, own, wheel_radius_error,
+                             ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor), friction)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -129,6 +135,20 @@ def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_of
     if edits == ModelEdits():
         return own
     return own.rebuild(edits.apply_spec(own.roles, own.source_spec(), robot=own.name).compile())
+
+
+def _mismatched(nominal: Robot, spec: Scenario, own: Robot | None, error, edits: ModelEdits, friction) -> Robot:
+    """The nominal description on a model whose wheels are (1 + error) times the radius it assumes."""
+    error = check_wheel_radius_error(error, nominal.roles, robot=nominal.name)
+    if own is None:
+        source = load_spec(spec.robot, friction=friction)
+    else:
+        source = ModelEdits(friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name)
+    physical = edits.apply_spec(nominal.roles, source, robot=nominal.name)
+    apply_wheel_radius_error(physical, nominal.roles, error)
+    robot = nominal.on_model(physical.compile())
+    robot.wheel_radius_error = error
+    return robot
 
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],
@@ -168,6 +188,10 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
         trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
         metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
     metrics["feedback"] = None if plant != "mujoco" else "truth"
+    error = getattr(robot, "wheel_radius_error", None)
+    if error is not None:
+        metrics["wheel_radius_error"] = list(error)
+        metrics["wheel_radius_true_m"] = [float(robot.model.geom(n).size.max()) for n in robot.roles.wheel_geoms]
     if "q_odometry" in one:
         trajectory["q_odometry"] = one["q_odometry"]
         metrics.update(odometry_metrics(core["q"], one["q_odometry"], spec.goal(hooks)))

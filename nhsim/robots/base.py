@@ -250,6 +250,16 @@ class Robot(abc.ABC):
         self.model = model
         self.params = self.read_params(model)
 
+    def on_model(self, model: mujoco.MjModel) -> "Robot":
+        """This description, as the planner, the torque layers and odometry assume the robot, on
+        another physical model of the same structure (wheels of another size than assumed): the
+        plants step ``model``; the parameters stay these."""
+        import copy
+
+        robot = copy.copy(self)
+        robot.model = model
+        return robot
+
     @abc.abstractmethod
     def read_params(self, model: mujoco.MjModel) -> Any:
         """The robot's parameters from a compiled model (by element name)."""
