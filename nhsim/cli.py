@@ -121,7 +121,7 @@ def _cmd_run(args) -> int:
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
                        damping=args.damping, com_offset=args.com_offset, wheel_radius_error=args.wheel_radius_error,
-                       motor=args.motor, feedback=args.feedback,
+                       motor=args.motor, floor=args.floor, feedback=args.feedback,
                        encoder_noise=args.encoder_noise, seed=args.seed, duration=args.duration,
                        progress=args.progress, **params)
     result.save(out, video=video is not None, **(video or {}))
@@ -157,6 +157,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
     r.add_argument("--wheel-radius-error", type=_fractions, default=None, metavar="R,L",
                    help="the model's wheels larger by these fractions (negative: smaller) than the radius assumed")
+    r.add_argument("--floor", action="append", default=None, metavar="patch=x0,y0,x1,y1,mu|slope=DEG[,HEADING]",
+                   help="a friction patch (repeatable; e.g. an ice strip patch=2,-1,2.5,1,0.05) or a slope")
     r.add_argument("--motor", default=None, choices=("torque", "dc"),
                    help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
     r.add_argument("--feedback", default="truth", choices=("truth", "odometry"),

@@ -188,6 +188,7 @@ class ModelEdits:
       com_offset: The chassis' centre of mass moved by this distance (m) along the robot's forward
         axis (``Roles.forward``): ahead of the axle for nhsim's DDR, whose chassis has it over the
         axle. Its inertia about the centre of mass is kept.
+      floor: A :class:`nhsim.floors.Floor` (friction patches, a slope): structural, like ``motor``.
     """
 
     friction: Any = None
@@ -195,12 +196,17 @@ class ModelEdits:
     damping: Any = None
     motor: str | None = None
     com_offset: Any = None
+    floor: Any = None
 
     def apply_spec(self, robot_roles, spec: mujoco.MjSpec, *, robot: str = "robot") -> mujoco.MjSpec:
         """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it."""
         roles = robot_roles
         if self.motor is not None:
             apply_motor(spec, roles, self.motor, robot=robot)
+        if self.floor is not None:
+            from nhsim.floors import apply_floor
+
+            apply_floor(spec, self.floor, floor_geom=roles.floor, wheel_geoms=roles.wheel_geoms, robot=robot)
         if self.friction is not None:
             friction = check_model_value("friction", self.friction)
             for name in friction_geoms(spec.compile(), roles):
@@ -233,8 +239,8 @@ class ModelEdits:
           The values in effect, (B,) each: "friction", "mass" (the chassis'), "damping".
         """
         size, m, roles = sim.nsim, robot.model, robot.roles
-        if self.motor is not None:
-            raise ValueError("a batch's motor is its model's: compile the robot with ModelEdits(motor=...) first")
+        if self.motor is not None or self.floor is not None:
+            raise ValueError("a batch's motor and floor are its model's: compile the robot with them first")
         friction, mass, damping, offset = (_column(n, v, size) for n, v in
                                            (("friction", self.friction), ("mass", self.mass),
                                             ("damping", self.damping), ("com_offset", self.com_offset)))

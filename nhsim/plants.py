@@ -371,6 +371,9 @@ class MujocoPlant:
         reading.
       seed: The encoder noise's seed; every robot of a batch gets the same sequence, so a row
         equals the single run.
+      wheel_positions: Record ``wheel_xy`` (B, wheels, 2), the wheel collision geoms' centres in the
+        plane at the last step (what lies under each wheel); a batch then keeps one MjData per
+        simulation.
 
     Attributes:
       failures: (B,) None, or the reason a batch row diverged.
@@ -380,7 +383,8 @@ class MujocoPlant:
 
     def __init__(self, robot: Robot, torque_layer: TorqueController, *, batch: int = 1, backend: str | None = None,
                  edits: ModelEdits | None = None, nthread: int = 0, persistent: bool | None = None,
-                 fast: bool = True, feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0):
+                 fast: bool = True, feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0,
+                 wheel_positions: bool = False):
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
         if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 0:
@@ -404,7 +408,7 @@ class MujocoPlant:
         if backend == "single":
             self.backend = _Single(self.model, needs=needs)
         else:
-            if persistent is None and robot.reads_step_fields:
+            if persistent is None and (robot.reads_step_fields or wheel_positions):
                 persistent = True
             self.backend = _Batch(self.model, needs=needs, batch=batch, nthread=nthread, persistent=persistent)
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
@@ -416,6 +420,8 @@ class MujocoPlant:
         motors = [robot.model.actuator(n).id for n in robot.roles.motors]
         views = self.backend.views
         self._motors = (motors, views.field("actuator_force"), views.field("ctrl")) if motors else None
+        wheels = [robot.model.geom(n).id for n in robot.roles.wheel_geoms]
+        self._wheels = (wheels, views.field("geom_xpos")) if wheel_positions and wheels else None
 
     def _native_loop(self) -> NativeRateLoop | None:
         """The rate loop in MuJoCo's step, where layer, robot, integrator and model allow it."""
@@ -564,7 +570,11 @@ class MujocoPlant:
     def _motor_sample(self) -> dict[str, np.ndarray]:
         """The wheel motors' ctrl and the force they delivered at the last step, (B, nmotor) each:
         equal for torque motors, less where a DC motor's supply ran out."""
-        if self._motors is None:
-            return {}
-        ids, force, ctrl = self._motors
-        return {"motor_force": force[:, ids], "motor_ctrl": ctrl[:, ids]}  # fancy indexing: copies
+        out = {}
+        if self._motors is not None:
+            ids, force, ctrl = self._motors
+            out.update(motor_force=force[:, ids], motor_ctrl=ctrl[:, ids])  # fancy indexing: copies
+        if self._wheels is not None:
+            ids, xpos = self._wheels
+            out["wheel_xy"] = xpos[:, ids, :2]
+        return out

@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["plot_run", "subplots", "draw_paths", "finish_path", "torque_panel", "save_figure"]
+__all__ = ["plot_run", "subplots", "draw_paths", "draw_patches", "finish_path", "torque_panel", "save_figure"]
 
 
 # Fixed margins (inches) room for tick labels, axis labels, panel titles and the figure's title.
@@ -49,6 +49,16 @@ def finish_path(a, goal, *, title: str) -> None:
     a.legend(loc="best", fontsize=8)
 
 
+def draw_patches(a, patches) -> None:
+    """The floor's friction patches [x0, y0, x1, y1, mu] as shaded rectangles on a path panel."""
+    from matplotlib.patches import Rectangle
+
+    for x0, y0, x1, y1, mu in patches:
+        a.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="tab:cyan" if mu < 0.3 else "tab:brown", alpha=0.2,
+                              lw=0, zorder=0))
+        a.text((x0 + x1) / 2, y1, f"mu {mu:g}", ha="center", va="bottom", fontsize=7, color="0.3")
+
+
 def torque_panel(a, t: np.ndarray, torque: np.ndarray, series: tuple[tuple[str, str], ...]) -> None:
     """Each actuator's (N, k) torque against t, series ((label, colour), ...) by column, or a note
     that the ideal plant has none (all NaN)."""
@@ -61,9 +71,12 @@ def torque_panel(a, t: np.ndarray, torque: np.ndarray, series: tuple[tuple[str, 
 
 
 def save_figure(fig, file, metrics: dict) -> None:
-    """Titles a run's figure (scenario, example, plant, friction if any, duration) and writes it to
-    a PNG file object at 90 dpi."""
+    """Titles a run's figure (scenario, example, plant, friction if any, duration), shades the floor's
+    friction patches on its first panel (every robot's path), and writes it to a PNG file object at
+    90 dpi."""
     m = metrics
+    if m.get("floor_patches"):
+        draw_patches(fig.axes[0], m["floor_patches"])
     friction = "" if m["friction"] is None else f", friction {m['friction']:g}"
     fig.suptitle(f"{m['scenario']} ({m['example']}) on {m['plant']}{friction}, {m['duration_s']:g} s",
                  y=1 - 0.2 / fig.get_figheight())

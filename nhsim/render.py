@@ -30,6 +30,7 @@ import math
 import mujoco
 import numpy as np
 
+from nhsim.floors import Floor, Patch, apply_floor
 from nhsim.models import load_spec
 
 __all__ = ["CAMERAS", "COLORS", "FramePlan", "FrameRenderer", "font_scale", "frame_times", "plan_frames",
@@ -128,6 +129,7 @@ class FramePlan:
     title: str
     plant: str
     angles: np.ndarray | None = None
+    patches: tuple = ()  # the floor's friction patches [x0, y0, x1, y1, mu], drawn as mats
 
     @property
     def num_frames(self) -> int:
@@ -341,7 +343,7 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
         qpos_ideal=_interpolate(t, np.asarray(T["qpos_ideal"], dtype=float), times),
         drift=np.hypot(*(position - position_ideal).T), ideal_path=ideal_path, reference_path=reference_path,
         trail=trail, trail_count=trail_count, position=position, goal=goal, ribbon=ribbon, view=view,
-        title=title, plant=str(m["plant"]))
+        title=title, plant=str(m["plant"]), patches=tuple(tuple(p) for p in m.get("floor_patches") or ()))
 
 
 def _rgba(key: str, alpha: float = 1.0) -> np.ndarray:
@@ -425,6 +427,9 @@ class FrameRenderer:
     def __init__(self, plan: FramePlan):
         self.plan = plan
         spec = load_spec(plan.robot, friction=None if plan.robot.endswith(".xml") else plan.friction)
+        if plan.patches and spec.geom("floor") is not None:
+            apply_floor(spec, Floor(patches=tuple(Patch(*p) for p in plan.patches)), floor_geom="floor", wheel_geoms=(),
+                        robot=plan.robot)
         # The offscreen framebuffer must hold the frame; visual settings only, physics untouched.
         spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, plan.width)
         spec.visual.global_.offheight = max(spec.visual.global_.offheight, plan.height)

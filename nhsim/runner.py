@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Planner
+from nhsim.floors import Floor, floor_values, friction_under, parse_floor
 from nhsim.edits import (ModelEdits, apply_wheel_radius_error, chassis_values, check_motor, check_wheel_radius_error,
                          motor_values)
 from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
@@ -37,7 +38,7 @@ def _custom(planner: Planner, robot: str) -> Scenario:
 def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str = "mujoco",
         friction: float | None = None,
         mass: float | None = None, damping: float | None = None, com_offset: float | None = None,
-        wheel_radius_error: tuple[float, ...] | None = None, motor: str | None = None,
+        wheel_radius_error: tuple[float, ...] | None = None, motor: str | None = None, floor=None,
         feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, duration: float | None = None,
         batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
@@ -62,6 +63,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       motor: The wheels' actuators: "torque" (the model's, default) or "dc" (DC motors through a
         current-mode driver with a 12 V supply, from the model's ``dc_motor`` default class: the
         torque asked for until the voltage runs out; :mod:`nhsim.edits`).
+      floor: Friction patches and a slope: a :class:`nhsim.floors.Floor`, or its CLI items
+        (``["patch=x0,y0,x1,y1,mu", "slope=DEG[,HEADING]"]``); the trajectory then records the
+        friction under each wheel (``wheel_friction``) and the metrics the slope's holding torque.
       feedback: What the planner reads on physics: "truth" (default) or "odometry" (dead reckoning
         of the wheel encoders, as a real robot; the DDR): metrics then report where the robot
         believed it was (``believed_goal_error_m``) and how far that was from where it was
@@ -97,12 +101,16 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     values = resolve(spec.all_params, params, scenario=spec.name)
     if motor is not None:
         check_motor(motor)
+    if floor is not None and not isinstance(floor, Floor):
+        floor = parse_floor([floor] if isinstance(floor, str) else list(floor))
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
-    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor)
+    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor,
+                    floor=floor)
     if wheel_radius_error is not None:
         robot_ = _mismatched(robot_, spec, own, wheel_radius_error,
-                             ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor), friction)
+                             ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor),
+                             friction)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -117,21 +125,22 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(
         plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch, feedback=feedback,
-                                   encoder_noise=encoder_noise, seed=seed),
+                                   encoder_noise=encoder_noise, seed=seed,
+                                   wheel_positions=floor is not None and bool(floor.patches)),
         IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period,
         progress=progress)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
-                      period=period, wall=wall)
+                      period=period, wall=wall, floor=floor)
 
 
-def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_offset, motor) -> Robot:
+def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_offset, motor, floor) -> Robot:
     """The run's robot on its compiled model, with the model edits in effect."""
     if own is None:
-        edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor)
+        edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
         model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
                                  robot=spec.robot).compile()
         return describe(spec.robot, model)
-    edits = ModelEdits(friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor)
+    edits = ModelEdits(friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
     if edits == ModelEdits():
         return own
     return own.rebuild(edits.apply_spec(own.roles, own.source_spec(), robot=own.name).compile())
@@ -153,7 +162,7 @@ def _mismatched(nominal: Robot, spec: Scenario, own: Robot | None, error, edits:
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],
                one_ideal: dict[str, np.ndarray], *, planner: Planner, plant: str, dt: float, period: float,
-               wall: float | None) -> RunResult:
+               wall: float | None, floor: Floor | None = None) -> RunResult:
     """metrics.json and trajectory.npz of one robot's run (arrays (N, ...)) against the ideal plant's.
 
     The one place a run's results are built: :func:`run` and every sweep row go through it.
@@ -170,6 +179,7 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
       dt: Physics timestep (s).
       period: Planner period (s).
       wall: Wall time of the physics (s), or None to leave timing out (a sweep row).
+      floor: The run's friction patches and slope, or None.
     """
     core = core_trajectory(one, one_ideal)
     one, one_ideal = robot.named(one), robot.named(one_ideal)
@@ -188,6 +198,14 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
         trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
         metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
     metrics["feedback"] = None if plant != "mujoco" else "truth"
+    if floor is not None:
+        metrics.update(floor_values(floor))
+        if floor.slope is not None:
+            metrics.update(slope_metrics(robot, floor.slope))
+        if "wheel_xy" in one:
+            under = friction_under(floor, robot.floor_friction(), one["wheel_xy"])
+            trajectory.update(wheel_xy=one["wheel_xy"], wheel_friction=under)
+            metrics["patch_time_fraction"] = float(np.mean(np.any(under != robot.floor_friction(), axis=1)))
     error = getattr(robot, "wheel_radius_error", None)
     if error is not None:
         metrics["wheel_radius_error"] = list(error)
@@ -198,6 +216,19 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+def slope_metrics(robot: Robot, slope) -> dict[str, Any]:
+    """The torque each wheel motor needs to hold the robot still on the slope, M g sin(alpha) r / n
+    (N m; M the whole model's mass, r the wheel radius, n motors), and whether the motors have it."""
+    model, motors = robot.model, robot.roles.motors
+    r = getattr(robot.params, "r", None)
+    if not motors or r is None:
+        return {}
+    mass = float(model.body_subtreemass[0])
+    need = mass * float(np.linalg.norm(model.opt.gravity)) * math.sin(math.radians(slope.degrees)) * r / len(motors)
+    limit = float(np.min(robot.torque_limit))
+    return {"slope_hold_torque_nm": need, "slope_holdable": bool(need <= limit)}
 
 
 def odometry_metrics(q: np.ndarray, belief: np.ndarray, goal: np.ndarray | None) -> dict[str, Any]:

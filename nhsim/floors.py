@@ -1,0 +1,134 @@
+"""Floors other than the scene's uniform one: friction patches and a slope (``--floor``).
+
+A patch is a 1 mm mat on the floor with its own friction: a box whose top is 1 mm above the floor
+plane that touches the wheels only, through explicit contact pairs with the mat's friction and the
+floor's condim and contact softness. A wheel on it touches the mat alone (the plane is 1 mm away,
+beyond contact); the casters pass through it and stay on the plane (a mat they had to climb pushed
+them back and spun the wheels 16 cm before the mat).
+A slope tilts gravity (the floor stays the model's x-y plane, so poses, the ideal model and the
+planners are unchanged): ``slope=DEG[,HEADING]`` rises by DEG degrees towards the world heading
+HEADING (degrees from +x, default 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+__all__ = ["Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values"]
+
+MAT = 0.001  # m: a patch's thickness
+
+
+@dataclasses.dataclass(frozen=True)
+class Patch:
+    """A rectangle [x0, x1] x [y0, y1] (m) of friction coefficient mu."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    mu: float
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        return (xy[..., 0] >= self.x0) & (xy[..., 0] <= self.x1) & (xy[..., 1] >= self.y0) & (xy[..., 1] <= self.y1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Slope:
+    """Uphill by ``degrees`` towards world heading ``heading`` (degrees from +x)."""
+
+    degrees: float
+    heading: float = 0.0
+
+    def gravity(self, g: float) -> np.ndarray:
+        a, h = math.radians(self.degrees), math.radians(self.heading)
+        return np.array([-g * math.sin(a) * math.cos(h), -g * math.sin(a) * math.sin(h), -g * math.cos(a)])
+
+
+@dataclasses.dataclass(frozen=True)
+class Floor:
+    patches: tuple[Patch, ...] = ()
+    slope: Slope | None = None
+
+
+def _numbers(text: str, item: str, counts: Sequence[int]) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in counts or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--floor {item} takes {' or '.join(map(str, counts))} numbers separated by commas, "
+                         f"got {text!r}")
+    return values
+
+
+def parse_floor(items: Sequence[str]) -> Floor:
+    """``patch=x0,y0,x1,y1,mu`` (any number) and ``slope=DEG[,HEADING]`` (at most one) to a Floor;
+    ValueError in one line for anything else."""
+    patches, slope = [], None
+    for item in items:
+        kind, sep, text = item.partition("=")
+        if kind == "patch" and sep:
+            x0, y0, x1, y1, mu = _numbers(text, "patch", (5,))
+            if not (x1 > x0 and y1 > y0 and mu > 0):
+                raise ValueError(f"--floor patch needs x0 < x1, y0 < y1 and mu > 0, got {text!r}")
+            patch = Patch(x0, y0, x1, y1, mu)
+            for other in patches:
+                if patch.x0 < other.x1 and other.x0 < patch.x1 and patch.y0 < other.y1 and other.y0 < patch.y1:
+                    raise ValueError(f"--floor patches must not overlap: {text!r} overlaps an earlier one")
+            patches.append(patch)
+        elif kind == "slope" and sep:
+            if slope is not None:
+                raise ValueError("--floor takes one slope")
+            values = _numbers(text, "slope", (1, 2))
+            if not 0 <= values[0] < 90:
+                raise ValueError(f"--floor slope takes degrees in [0, 90), got {values[0]:g}")
+            slope = Slope(*values)
+        else:
+            raise ValueError(f"--floor takes patch=x0,y0,x1,y1,mu or slope=DEG[,HEADING], got {item!r}")
+    return Floor(tuple(patches), slope)
+
+
+def apply_floor(spec: mujoco.MjSpec, floor: Floor, *, floor_geom: str | None, wheel_geoms: Sequence[str],
+                robot: str) -> None:
+    """Adds the patches as mats beside the scene's floor geom, in contact with the wheels, and tilts
+    gravity, in place."""
+    if not floor.patches and floor.slope is None:
+        return
+    if floor_geom is None:
+        raise ValueError(f"the {robot} has no floor: --floor applies to robots on one")
+    base = spec.geom(floor_geom)
+    for i, p in enumerate(floor.patches):
+        name = f"floor_patch_{i}"
+        mat = spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                      size=[(p.x1 - p.x0) / 2, (p.y1 - p.y0) / 2, MAT / 2],
+                                      pos=[(p.x0 + p.x1) / 2, (p.y0 + p.y1) / 2, MAT / 2])
+        mat.contype = mat.conaffinity = 0  # only the pairs below
+        mat.rgba = [0.55, 0.8, 1.0, 0.6] if p.mu < 0.3 else [0.8, 0.6, 0.4, 0.6]
+        for wheel in wheel_geoms:
+            pair = spec.add_pair(name=f"{name}_{wheel}", geomname1=name, geomname2=wheel)
+            pair.condim, pair.solref, pair.solimp = base.condim, base.solref, base.solimp
+            pair.friction = [p.mu, p.mu, 0.0, 0.0, 0.0]
+    if floor.slope is not None:
+        spec.option.gravity = floor.slope.gravity(float(np.linalg.norm(spec.option.gravity)))
+
+
+def friction_under(floor: Floor, base: float, xy: np.ndarray) -> np.ndarray:
+    """The friction coefficient at points (..., 2) (m): a patch's where one holds the point, else the
+    floor's ``base``."""
+    out = np.full(xy.shape[:-1], float(base))
+    for p in floor.patches:
+        out[p.contains(xy)] = p.mu
+    return out
+
+
+def floor_values(floor: Floor) -> dict:
+    """The floor for metrics.json: its patches [x0, y0, x1, y1, mu] and slope (degrees, heading)."""
+    return {"floor_patches": [[p.x0, p.y0, p.x1, p.y1, p.mu] for p in floor.patches],
+            "slope_deg": None if floor.slope is None else floor.slope.degrees,
+            "slope_heading_deg": None if floor.slope is None else floor.slope.heading}

@@ -1,0 +1,98 @@
+"""Floors (``--floor patch=x0,y0,x1,y1,mu``, ``--floor slope=DEG[,HEADING]``): friction patches the
+wheels roll onto and a slope the PID must hold the robot on."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import nhsim
+from controllers import Planner
+from nhsim.floors import Floor, Patch, friction_under, parse_floor
+
+
+class Accelerate(Planner):
+    """Straight ahead, v_d rising to 3 m/s over 3 s along a half cosine (peak 1.57 m/s^2: a
+    friction of 0.16 at least)."""
+
+    def command(self, t, pose, internal):
+        v = 3.0 * (0.5 - 0.5 * np.cos(np.pi * min(t, 3.0) / 3.0))
+        return np.tile([v, 0.0], (len(pose), 1))
+
+
+class Hold(Planner):
+    def command(self, t, pose, internal):
+        return np.zeros((len(pose), 2))
+
+
+def test_an_ice_strip_raises_slip_only_while_a_wheel_is_on_it():
+    """An ice strip (mu 0.05) 1 m wide across a straight run that is still accelerating there: the
+    wheels slip (median over 0.1 m/s, measured 0.25) while a wheel is on the strip, and nowhere
+    else, bar the 0.1 s they take to grip again after it (under 3 mm/s; measured 0.2 mm/s before
+    the strip, 0.3 after). The trajectory records the friction under each wheel."""
+    result = nhsim.run(Accelerate(), duration=5.0, floor=["patch=1.5,-1,2.5,1,0.05"])
+    T, m = result.trajectory, result.metrics
+    t, slip = T["t"], np.abs(T["wheel_slip"]).max(axis=1)
+    on = np.any(T["wheel_friction"] == 0.05, axis=1)
+    assert set(np.unique(T["wheel_friction"])) == {0.05, 1.0}
+    entry, exit_ = t[on][0], t[on][-1]
+    wheels_x = T["wheel_xy"][:, :, 0]
+    assert np.all((wheels_x[on] >= 1.5 - 0.02).any(axis=1) & (wheels_x[on] <= 2.5 + 0.02).any(axis=1))
+    assert np.median(slip[on]) > 0.1
+    elsewhere = ~on & ((t < entry) | (t > exit_ + 0.1))
+    assert slip[elsewhere].max() < 3e-3
+    assert m["floor_patches"] == [[1.5, -1.0, 2.5, 1.0, 0.05]]
+    np.testing.assert_allclose(m["patch_time_fraction"], np.mean(on), atol=1e-12)
+
+
+def test_on_a_slope_the_pid_holds_where_the_torque_allows():
+    """Held at rest (u_d = 0) on 10 degrees: the integral builds the holding torque (M g sin(a) r / 2
+    = 0.75 N m per wheel, within the 3 N m limit), the robot rolls back under 2 cm and then stays
+    (under 1 mm in the last second). On 60 degrees the motors would need 3.73 N m: the report says
+    it cannot hold, and the robot slides off at the limit."""
+    gentle = nhsim.run(Hold(), duration=3.0, floor=["slope=10"])
+    q, t = gentle.trajectory["pose"], gentle.trajectory["t"]
+    assert gentle.metrics["slope_holdable"] and gentle.metrics["slope_hold_torque_nm"] == pytest.approx(0.747, abs=1e-3)
+    assert np.linalg.norm(q[-1, :2] - q[0, :2]) < 0.02
+    assert np.linalg.norm(q[-1, :2] - q[t >= 2.0][0, :2]) < 1e-3
+    steep = nhsim.run(Hold(), duration=3.0, floor=["slope=60"])
+    assert not steep.metrics["slope_holdable"] and steep.metrics["slope_hold_torque_nm"] > 3.0
+    q = steep.trajectory["pose"]
+    assert q[-1, 0] < -1.0  # down the slope, which rises towards +x
+    assert steep.metrics["torque_saturation_fraction"] > 0.2
+
+
+def test_slope_heading_turns_the_downhill_direction():
+    """slope=20,90 rises towards +y: gravity then pulls towards -y and into the floor, |g| kept."""
+    floor = parse_floor(["slope=20,90"])
+    g = floor.slope.gravity(9.81)
+    np.testing.assert_allclose(g, [0.0, -9.81 * np.sin(np.radians(20)), -9.81 * np.cos(np.radians(20))], atol=1e-12)
+
+
+def test_friction_under_points():
+    floor = Floor(patches=(Patch(0, 0, 1, 1, 0.1), Patch(2, 0, 3, 1, 0.3)))
+    xy = np.array([[0.5, 0.5], [2.5, 0.5], [1.5, 0.5], [-1, 0]])
+    np.testing.assert_array_equal(friction_under(floor, 0.9, xy), [0.1, 0.3, 0.9, 0.9])
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--floor", "patch=1,1,0,2,0.1"], "x0 < x1, y0 < y1"),
+    (["--floor", "patch=0,0,1,1"], "takes 5 numbers"),
+    (["--floor", "patch=0,0,2,2,0.1", "--floor", "patch=1,1,3,3,0.2"], "must not overlap"),
+    (["--floor", "slope=95"], "degrees in [0, 90)"),
+    (["--floor", "slope=10", "--floor", "slope=5"], "one slope"),
+    (["--floor", "mud=1"], "takes patch=x0,y0,x1,y1,mu or slope"),
+])
+def test_bad_floor_is_one_line_and_writes_nothing(tmp_path, args, message):
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", *args, "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()
+
+
+def test_the_hopper_has_no_floor(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "nhsim", "run", "hopper-reorient", "--floor", "slope=5", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 2 and "the hopper has no floor" in r.stderr
