@@ -66,6 +66,57 @@ def run_timing(*, plant: str, duration: float, wall: float) -> dict[str, Any]:
             "versions": {"mujoco": mujoco.__version__}}
 
 
+DRIFT_PARTS = ("command", "lag", "saturation", "longitudinal_slip", "lateral_slip")
+
+
+def drift_parts(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], *, r: float, b: float) -> dict[str, float]:
+    """How much of a DDR's final drift each cause made: the final position error, split by source.
+
+    Over each planner period the measured (v, omega) differ from the ideal plant's by exactly
+      (command - ideal) - (command - wheels) - (wheels - measured),
+    the command (the planner's feedback on the state reached, and its holding over the period), the
+    inner loop's lag behind the command (its part while a wheel was at its torque limit called
+    saturation), and the longitudinal slip (the wheels' r w against the chassis' motion); the
+    lateral slip moves it sideways. Each source is carried to the end through
+    the error dynamics linearized about the ideal path, dp' = dv h(theta*) + v* dtheta n(theta*) +
+    s n(theta*), dtheta' = domega (h the heading, n its left normal), and its final vector is
+    projected on the actual final error: the parts add up to the final drift, less what the
+    linearization misses (``nonlinear``).
+
+    Args:
+      traj: A DDR physics run's arrays (N, ...): t, pose, velocity, u_cmd, wheel_speed,
+        lateral_slip, saturated.
+      ideal: The ideal plant's (pose, u_cmd) at the same times.
+      r, b: Wheel radius and half-track (m) the robot assumes.
+
+    Returns:
+      {"drift_<part>_m": signed metres along the final error} for :data:`DRIFT_PARTS` and
+      "drift_nonlinear_m".
+    """
+    dt = np.diff(traj["t"])
+    mid = lambda x: 0.5 * (x[1:] + x[:-1])  # noqa: E731: values over each period
+    theta, v_ideal = mid(ideal["pose"][:, 2]), mid(ideal["u_cmd"])
+    v_meas, wheels = mid(traj["velocity"]), mid(traj["wheel_speed"])
+    command = traj["u_cmd"][:-1]  # held over each period
+    u_wheels = np.column_stack([0.5 * r * (wheels[:, 0] + wheels[:, 1]), 0.5 * r * (wheels[:, 0] - wheels[:, 1]) / b])
+    saturated = np.nan_to_num(traj["saturated"][1:])[:, None]  # the period's share of steps at a limit
+    lag = command - u_wheels
+    sources = {"command": (command - v_ideal, 0.0), "lag": (-lag * (1 - saturated), 0.0),
+               "saturation": (-lag * saturated, 0.0), "longitudinal_slip": (-(u_wheels - v_meas), 0.0),
+               "lateral_slip": (np.zeros_like(lag), -mid(traj["lateral_slip"]))}  # slip is positive to the right
+    h, n = np.column_stack([np.cos(theta), np.sin(theta)]), np.column_stack([-np.sin(theta), np.cos(theta)])
+    error = traj["pose"][-1, :2] - ideal["pose"][-1, :2]
+    norm = float(np.linalg.norm(error))
+    direction = error / norm if norm > 0 else np.zeros(2)
+    out = {}
+    for name, (du, side) in sources.items():
+        dtheta = np.concatenate([[0.0], np.cumsum(du[:, 1] * dt)])[:-1] + 0.5 * du[:, 1] * dt  # mid-period
+        rate = du[:, :1] * h + (v_ideal[:, :1] * dtheta[:, None] + np.reshape(side, (-1, 1))) * n
+        out[f"drift_{name}_m"] = float((rate * dt[:, None]).sum(axis=0) @ direction)
+    out["drift_nonlinear_m"] = norm - sum(out.values())
+    return out
+
+
 def drift_metrics(traj: dict[str, np.ndarray], ideal: dict[str, np.ndarray], params, *,
                   goal: np.ndarray | None, reference: np.ndarray | None) -> dict:
     """Metrics of one robot's run (arrays (N, ...), no batch axis).

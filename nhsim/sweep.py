@@ -961,9 +961,26 @@ def plot_sweep(grid: Grid, rows: dict[int, dict[str, Any]], file) -> None:
     panels = list(PANELS)
     if all(r.get("goal_error_m") is None for r in rows.values()):
         panels[2] = ("tracking_error_final_m", "final tracking error (m)")
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    from nhsim.metrics import DRIFT_PARTS
+
+    causes = any(r.get("drift_lag_m") is not None for r in rows.values())
+    fig, axes = plt.subplots(1, 4 if causes else 3, figsize=(20 if causes else 15, 4.6), constrained_layout=True)
     numeric = all(isinstance(v, (int, float)) for v in x.values)
     xs = list(x.values) if numeric else list(range(len(x.values)))
+    if causes:  # the final drift by cause (nhsim.metrics.drift_parts), at the other axes' first values
+        first = {a.name: a.values[0] for a in others}
+        indices = [_index(grid, {x.name: xv, **first}) for xv in x.values]
+        ax = axes[3]
+        for part in (*DRIFT_PARTS, "nonlinear"):
+            ax.plot(xs, [_value(rows.get(i), f"drift_{part}_m") for i in indices], "o-", ms=3, lw=1.1,
+                    label=part.replace("_", " "))
+        ax.plot(xs, [_value(rows.get(i), "drift_final_m") for i in indices], "k--", lw=1, label="final drift")
+        where = ", ".join(f"{k}={a.text(v)}" for a, (k, v) in zip(others, first.items()))
+        ax.set(xlabel=x.name, ylabel="m along the final error", title="final drift by cause" + (f" ({where})" if where else ""))
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(alpha=0.3)
+        if not numeric:
+            ax.set_xticks(xs, [x.text(v) for v in x.values])
     for combo in itertools.product(*(a.values for a in others)) if others else [()]:
         label = ", ".join(f"{a.name}={a.text(v)}" for a, v in zip(others, combo)) or None
         indices = [_index(grid, {x.name: xv, **{a.name: v for a, v in zip(others, combo)}}) for xv in x.values]

@@ -391,9 +391,12 @@ class DifferentialDrive(Robot):
         return ddr_named(traj)
 
     def run_metrics(self, run, ideal, *, goal, reference, values=None, planner=None):
-        from nhsim.metrics import drift_metrics
+        from nhsim.metrics import drift_metrics, drift_parts
 
-        return drift_metrics(run, ideal, self.params, goal=goal, reference=reference)
+        out = drift_metrics(run, ideal, self.params, goal=goal, reference=reference)
+        if not np.all(np.isnan(run["saturated"][1:])):  # physics: the drift's causes
+            out.update(drift_parts(run, ideal, r=self.params.r, b=self.params.b))
+        return out
 
     def trajectory(self, run, ideal, *, reference, chained):
         return ddr_trajectory(run, ideal, reference=reference, chained=chained)
