@@ -22,7 +22,10 @@ from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "run_result", "PLANTS", "CORE_KEYS", "core_trajectory"]
+__all__ = ["run", "run_result", "edited_robot", "PLANTS", "CORE_KEYS", "core_trajectory", "RUN_OPTIONS"]
+
+# Run options beyond the model parameters (nhsim.edits.MODEL_PARAMS) that a sweep fixes for every point.
+RUN_OPTIONS = ("motor", "floor", "wheel_radius_error", "feedback", "encoder_noise", "seed")
 
 PLANTS = ("mujoco", "ideal")
 
@@ -105,12 +108,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         floor = parse_floor([floor] if isinstance(floor, str) else list(floor))
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
-    robot_ = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor,
-                    floor=floor)
-    if wheel_radius_error is not None:
-        robot_ = _mismatched(robot_, spec, own, wheel_radius_error,
-                             ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor),
-                             friction)
+    robot_ = edited_robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset,
+                          motor=motor, floor=floor, wheel_radius_error=wheel_radius_error)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -131,6 +130,18 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         progress=progress)
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall, floor=floor)
+
+
+def edited_robot(spec: Scenario, own: Robot | None, *, friction=None, mass=None, damping=None, com_offset=None,
+                 motor=None, floor=None, wheel_radius_error=None) -> Robot:
+    """The run's robot (nhsim's for ``spec``, or ``own``) on its compiled model with the model edits
+    in effect; with a wheel-radius error, the description as assumed on the model as built."""
+    robot = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor,
+                   floor=floor)
+    if wheel_radius_error is None:
+        return robot
+    return _mismatched(robot, spec, own, wheel_radius_error,
+                       ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor), friction)
 
 
 def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_offset, motor, floor) -> Robot:

@@ -56,6 +56,7 @@ import numpy as np
 
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
 from nhsim.errors import quiet_simulation
+from nhsim.floors import parse_floor
 from nhsim.loop import (check_duration, check_timing, check_work, first_robot, planner_period, sample_times,
                         simulate)
 from nhsim.models import load_model, load_spec, scene_path
@@ -198,16 +199,25 @@ _ROBOTS: dict[Any, Any] = {}
 
 
 def base_robot(grid: "Grid"):
-    """The grid's robot on its unedited model (cached per process): nhsim's, or the user's."""
-    key = (get_scenario(grid.scenario).robot, grid.robot)
+    """The grid's robot on its model before the per-point parameters (cached per process): nhsim's
+    or the user's, with the grid's fixed motor, floor and wheel-radius error in effect."""
+    structural = tuple((k, v) for k, v in grid.options if k in ("motor", "floor", "wheel_radius_error"))
+    key = (get_scenario(grid.scenario).robot, grid.robot, structural)
     if key not in _ROBOTS:
         if grid.robot is None:
-            _ROBOTS[key] = describe(key[0], load_model(key[0]))
+            robot = describe(key[0], load_model(key[0]))
         else:
             from nhsim.robots.ddr import DifferentialDrive
 
-            _ROBOTS[key] = DifferentialDrive.from_mjcf(grid.robot.source, wheels=grid.robot.wheels,
-                                                       base=grid.robot.base)
+            robot = DifferentialDrive.from_mjcf(grid.robot.source, wheels=grid.robot.wheels, base=grid.robot.base)
+        if structural:
+            from nhsim.runner import edited_robot
+
+            options = dict(structural)
+            if "floor" in options:
+                options["floor"] = parse_floor(list(options["floor"]))
+            robot = edited_robot(get_scenario(grid.scenario), None if grid.robot is None else robot, **options)
+        _ROBOTS[key] = robot
     return _ROBOTS[key]
 
 
@@ -222,6 +232,9 @@ class Grid:
       plant: "mujoco" or "ideal".
       duration: Simulated seconds, or None for the scenario's (which may depend on a swept tf).
       robot: A user's DDR (:class:`RobotFile`) for a DDR scenario, or None for nhsim's robot.
+      options: Run options fixed for every point, (name, value) pairs of
+        :data:`nhsim.runner.RUN_OPTIONS`: motor, floor (its --floor items, a tuple of strings),
+        wheel_radius_error (a tuple), feedback, encoder_noise, seed; as ``nhsim.run`` takes them.
     """
 
     scenario: str
@@ -230,6 +243,7 @@ class Grid:
     plant: str = "mujoco"
     duration: float | None = None
     robot: RobotFile | None = None
+    options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self):
         spec = get_scenario(self.scenario)
@@ -253,6 +267,18 @@ class Grid:
             raise ValueError(f"the grid has {self.size:,} points ({shape}), more than a sweep holds "
                              f"({MAX_POINTS:,}: every row stays in memory); sweep a coarser grid")
         resolve(spec.all_params, dict(self.fixed), scenario=spec.name)
+        from nhsim.runner import RUN_OPTIONS
+
+        for name, value in self.options:
+            if name not in RUN_OPTIONS:
+                raise ValueError(f"unknown run option {name!r}; choose from: {', '.join(RUN_OPTIONS)}")
+        option = dict(self.options)
+        if option.get("feedback", "truth") not in ("truth", "odometry"):
+            raise ValueError(f"feedback must be one of: truth, odometry, got {option['feedback']!r}")
+        if "floor" in option:
+            parse_floor(list(option["floor"]))
+        if any(k in option for k in ("motor", "floor", "wheel_radius_error")):
+            base_robot(self)  # refuses a motor, floor or radius error the robot cannot take
         if self.robot is not None:
             if spec.robot != "ddr":
                 raise ValueError(f"--robot is a user's DDR; {self.scenario} is a scenario of the {spec.robot}")
@@ -291,7 +317,17 @@ class Grid:
             "fixed": {k: Axis(k, (), False).text(v) for k, v in self.fixed},
             "points": self.size,
             **({} if self.robot is None else {"robot": self.robot.describe()}),
+            **({} if not self.options else {"options": {k: (list(v) if isinstance(v, tuple) else v)
+                                                        for k, v in self.options}}),
         }
+
+    def option(self, name: str, default: Any = None) -> Any:
+        return dict(self.options).get(name, default)
+
+    def floor(self):
+        """The grid's :class:`nhsim.floors.Floor`, or None."""
+        items = self.option("floor")
+        return None if items is None else parse_floor(list(items))
 
     def digest(self) -> str:
         text = json.dumps(self.describe(), sort_keys=True)
@@ -357,7 +393,8 @@ class _Setup:
     duration: float
     period: float
     dt: float
-    robot: Any  # the robot on its unedited model
+    robot: Any  # the robot on its model before the per-point parameters
+    floor: Any = None  # the grid's Floor, or None
 
 
 def _setup(grid: Grid, index: int) -> _Setup:
@@ -367,11 +404,15 @@ def _setup(grid: Grid, index: int) -> _Setup:
     duration = spec.duration(robot.planner_values(values)) if grid.duration is None else float(grid.duration)
     dt = float(robot.model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot)  # nhsim.run's end time
+    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot, grid.floor())  # nhsim.run's end time
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):
-    """The sweep's robot on a point's own compiled model."""
+    """The sweep's robot on a point's own compiled model (the description as assumed, where the
+    wheels differ from it)."""
+    if getattr(s.robot, "wheel_radius_error", None) is not None:
+        robot = s.robot.on_model(model)
+        return robot
     return s.robot.rebuild(model)
 
 
@@ -397,7 +438,7 @@ def _metrics(s: _Setup, plant: str, one: dict, one_ideal: dict, model: mujoco.Mj
     robot = _robot(s, model)
     hooks = robot.planner_values(s.values)
     result = run_result(s.spec, robot, s.values, hooks, one, one_ideal, planner=s.spec.planner(hooks), plant=plant,
-                        dt=s.dt, period=s.period, wall=None)
+                        dt=s.dt, period=s.period, wall=None, floor=s.floor)
     return result.metrics
 
 
@@ -488,8 +529,11 @@ def _run_points(grid: Grid, points: list[int], *, nthread: int, ideal, on_progre
             rows.append(_row(grid, i, metrics=_metrics(s, "ideal", ideal, ideal, model_i)))
         return rows, timing
     layer = robot.make_layer(s.values)
+    floor = s.floor
     plant = MujocoPlant(robot, layer, batch=len(points), backend="batch", edits=ModelEdits(**columns),
-                        nthread=nthread)
+                        nthread=nthread, feedback=grid.option("feedback", "truth"),
+                        encoder_noise=grid.option("encoder_noise", 0.0), seed=grid.option("seed", 0),
+                        wheel_positions=floor is not None and bool(floor.patches))
     if columns["damping"] is not None and hasattr(layer, "damping"):
         # The rate loop's feed-forward cancels each robot's own damping.
         layer.damping = np.array([_robot(s, plant.backend.sim.get_model(k)).rate_damping for k in range(len(points))])
@@ -523,7 +567,8 @@ def _single_failure(grid: Grid, index: int, reason: str) -> str:
     values, model_values = grid.values(index)
     robot = None if grid.robot is None else base_robot(grid)
     try:
-        run(grid.scenario, robot=robot, plant=grid.plant, duration=grid.duration, **model_values, **values)
+        run(grid.scenario, robot=robot, plant=grid.plant, duration=grid.duration, **dict(grid.options), **model_values,
+            **values)
     except SimulationError as e:
         return str(e)
     return reason

@@ -1,0 +1,38 @@
+"""Sweeps with the drift sources fixed for every point (motor, floor, wheel-radius error, feedback):
+each row is the ``nhsim.run`` with those options, metric for metric."""
+
+import subprocess
+import sys
+
+import pytest
+
+import nhsim
+from nhsim.sweep import Axis, Grid, sweep
+
+OPTIONS = {"motor": "dc", "floor": ("patch=2,-2,3,5,0.05",), "wheel_radius_error": (0.01, -0.01),
+           "feedback": "odometry", "encoder_noise": 0.002, "seed": 3}
+
+
+def test_rows_are_the_runs_with_their_options():
+    grid = Grid(scenario="ddr-flatness", axes=(Axis("friction", (0.3, 1.0), True),),
+                fixed=(("tf", 6.0), ("timing", "smooth"), ("goal", (4.0, 2.0, 0.0))), options=tuple(OPTIONS.items()))
+    rows = sweep(grid, progress=False).rows
+    for i, mu in enumerate((0.3, 1.0)):
+        m = nhsim.run("ddr-flatness", friction=mu, tf=6.0, timing="smooth", goal=(4.0, 2.0, 0.0), **OPTIONS).metrics
+        for key in ("drift_final_m", "odometry_drift_final_m", "motor_limited_fraction", "patch_time_fraction",
+                    "drift_saturation_m", "believed_goal_error_m"):
+            assert rows[i][key] == m[key], (mu, key)
+        assert rows[i]["motor"] == "dc" and rows[i]["feedback"] == "odometry"
+    assert rows[0]["drift_final_m"] != rows[1]["drift_final_m"]
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--motor", "dc", "--floor", "slope=100"], "degrees in [0, 90)"),
+    (["--wheel-radius-error", "0.1"], "needs 2 fractions"),
+])
+def test_bad_options_are_one_line(tmp_path, args, message):
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "nhsim", "sweep", "ddr-flatness", "--param", "friction=0.5,1", *args,
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()
