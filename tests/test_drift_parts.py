@@ -2,7 +2,6 @@
 saturation, longitudinal and lateral slip, each carried to the end through the error dynamics
 linearized about the ideal path."""
 
-import numpy as np
 import pytest
 
 import nhsim

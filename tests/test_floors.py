@@ -1,11 +1,9 @@
 """Floors (``--floor patch=x0,y0,x1,y1,mu``, ``--floor slope=DEG[,HEADING]``): friction patches the
 wheels roll onto and a slope the PID must hold the robot on."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from cli_refusal import assert_refused
 
 import nhsim
 from controllers import Planner
@@ -85,14 +83,8 @@ def test_friction_under_points():
     (["--floor", "mud=1"], "takes patch=x0,y0,x1,y1,mu or slope"),
 ])
 def test_bad_floor_is_one_line_and_writes_nothing(tmp_path, args, message):
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", *args, "--out", str(out)],
-                       capture_output=True, text=True)
-    assert r.returncode != 0 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not out.exists()
+    assert_refused(["run", "ddr-flatness", *args], message, tmp_path / "out")
 
 
 def test_the_hopper_has_no_floor(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "nhsim", "run", "hopper-reorient", "--floor", "slope=5", "--out",
-                        str(tmp_path / "o")], capture_output=True, text=True)
-    assert r.returncode == 2 and "the hopper has no floor" in r.stderr
+    assert_refused(["run", "hopper-reorient", "--floor", "slope=5"], "the hopper has no floor", tmp_path / "o", code=2)

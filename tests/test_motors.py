@@ -9,6 +9,7 @@ import sys
 import mujoco
 import numpy as np
 import pytest
+from cli_refusal import assert_refused
 
 import nhsim
 from nhsim.edits import ModelEdits, motor_values
@@ -122,10 +123,7 @@ def test_at_high_speed_the_supply_limit_shows_as_lag():
     (["run", "car-flatness", "--motor", "dc"], "no 'dc_motor' default class"),
 ])
 def test_bad_motor_is_one_line_and_writes_nothing(tmp_path, args, message):
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "nhsim", *args, "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode != 0 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not out.exists()
+    assert_refused(args, message, tmp_path / "out")
 
 
 def test_cli_records_the_motor(tmp_path):

@@ -2,11 +2,10 @@
 dead-reckoned from the wheel encoders, as on a real robot, and the metrics say where the robot
 believed it was and where it was."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_refusal import assert_refused
 
 import nhsim
 from nhsim.kinematics import dead_reckon
@@ -100,7 +99,4 @@ def test_truth_records_no_belief():
     (["run", "ddr-polar", "--feedback", "gps"], "invalid choice: 'gps'"),
 ])
 def test_bad_feedback_is_one_line_and_writes_nothing(tmp_path, args, message):
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "nhsim", *args, "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode != 0 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not out.exists()
+    assert_refused(args, message, tmp_path / "out")

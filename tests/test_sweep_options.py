@@ -1,10 +1,9 @@
 """Sweeps with the drift sources fixed for every point (motor, floor, wheel-radius error, feedback):
 each row is the ``nhsim.run`` with those options, metric for metric."""
 
-import subprocess
-import sys
 
 import pytest
+from cli_refusal import assert_refused
 
 import nhsim
 from nhsim.sweep import Axis, Grid, sweep
@@ -31,8 +30,4 @@ def test_rows_are_the_runs_with_their_options():
     (["--wheel-radius-error", "0.1"], "needs 2 fractions"),
 ])
 def test_bad_options_are_one_line(tmp_path, args, message):
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "nhsim", "sweep", "ddr-flatness", "--param", "friction=0.5,1", *args,
-                        "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not out.exists()
+    assert_refused(["sweep", "ddr-flatness", "--param", "friction=0.5,1", *args], message, tmp_path / "out")

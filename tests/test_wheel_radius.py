@@ -1,11 +1,10 @@
 """Wheel-radius error (``wheel_radius_error``, ``--wheel-radius-error R,L``): the model's wheels differ
 from the radius the planner, the torque layers and odometry assume."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_refusal import assert_refused
 
 import nhsim
 from controllers import Planner
@@ -59,7 +58,4 @@ def test_a_mismatch_curves_a_straight_run_as_kinematics_predicts():
     (["run", "ddr-flatness", "--wheel-radius-error", "a,b"], "takes fractions separated by commas"),
 ])
 def test_bad_radius_error_is_one_line(tmp_path, args, message):
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "nhsim", *args, "--out", str(out)], capture_output=True, text=True)
-    assert r.returncode != 0 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not out.exists()
+    assert_refused(args, message, tmp_path / "out")
