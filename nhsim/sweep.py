@@ -157,10 +157,12 @@ def parse_axis(text: str, scenario: Scenario) -> Axis:
     if name in MODEL_PARAMS:
         values = _numbers(name, spec, lambda v: check_model_value(name, _number(name, v)))
         return Axis(name, _unique(name, values), model=True)
+    if name in OPTION_AXES:
+        return Axis(name, _unique(name, _option_values(name, spec)), model=False)
     params = {p.name: p for p in scenario.all_params}
     if name not in params:
         raise ValueError(f"unknown parameter {name!r} for {scenario.name}; sweepable: "
-                         f"{', '.join([*MODEL_PARAMS, *params])}")
+                         f"{', '.join([*MODEL_PARAMS, *OPTION_AXES, *params])}")
     p: Param = params[name]
     if p.kind == "pose":
         values = [p.parse(part) for part in spec.split(";")]
@@ -169,6 +171,55 @@ def parse_axis(text: str, scenario: Scenario) -> Axis:
     else:
         values = _numbers(name, spec, lambda v: p.parse(v) if isinstance(v, str) else p.check(v))
     return Axis(name, _unique(name, values), model=False)
+
+
+# Run options a sweep can vary from point to point (points with different ones run in different
+# batches, each on its own model): name -> how its values are written.
+OPTION_AXES = {
+    "motor": "torque,dc",
+    "feedback": "truth,odometry",
+    "encoder_noise": "RAD,RAD,... or START:STOP:COUNT",
+    "seed": "N,N,...",
+    "wheel_radius_error": "R,L;R,L;...",
+    "floor": "ITEM[+ITEM];ITEM...; an ITEM as --floor takes it (patch=... or slope=...)",
+}
+
+
+def _option_values(name: str, text: str) -> list:
+    """The values of a run-option axis; ValueError naming the form for a bad one."""
+    from nhsim.edits import MOTORS
+    from nhsim.plants import FEEDBACK
+
+    form = f"--param {name}={OPTION_AXES[name]}"
+    try:
+        if name in ("motor", "feedback"):
+            values = [v.strip() for v in text.split(",")]
+            allowed = MOTORS if name == "motor" else FEEDBACK
+            if any(v not in allowed for v in values):
+                raise ValueError
+            return values
+        if name == "encoder_noise":
+            return _numbers(name, text, lambda v: _nonnegative(name, _number(name, v)))
+        if name == "seed":
+            values = [int(v) for v in text.split(",")]
+            if any(v < 0 for v in values):
+                raise ValueError
+            return values
+        if name == "wheel_radius_error":
+            return [tuple(float(x) for x in part.split(",")) for part in text.split(";")]
+        values = [part.strip() for part in text.split(";")]
+        for value in values:
+            parse_floor(value.split("+"))
+        return values
+    except ValueError as e:
+        detail = f": {e}" if str(e) else ""
+        raise ValueError(f"{form}, got {text!r}{detail}") from None
+
+
+def _nonnegative(name: str, value: float) -> float:
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be >= 0")
+    return value
 
 
 def _unique(name: str, values: list) -> tuple:
@@ -198,10 +249,12 @@ class RobotFile:
 _ROBOTS: dict[Any, Any] = {}
 
 
-def base_robot(grid: "Grid"):
+def base_robot(grid: "Grid", options: dict[str, Any] | None = None):
     """The grid's robot on its model before the per-point parameters (cached per process): nhsim's
-    or the user's, with the grid's fixed motor, floor and wheel-radius error in effect."""
-    structural = tuple((k, v) for k, v in grid.options if k in ("motor", "floor", "wheel_radius_error"))
+    or the user's, with the motor, floor and wheel-radius error of ``options`` (default: the
+    grid's fixed ones) in effect."""
+    options = dict(grid.options) if options is None else options
+    structural = tuple((k, options[k]) for k in ("motor", "floor", "wheel_radius_error") if k in options)
     key = (get_scenario(grid.scenario).robot, grid.robot, structural)
     if key not in _ROBOTS:
         if grid.robot is None:
@@ -279,6 +332,14 @@ class Grid:
             parse_floor(list(option["floor"]))
         if any(k in option for k in ("motor", "floor", "wheel_radius_error")):
             base_robot(self)  # refuses a motor, floor or radius error the robot cannot take
+        option_axes = [a for a in self.axes if a.name in OPTION_AXES]
+        for axis in option_axes:
+            if axis.name in option:
+                raise ValueError(f"{axis.name} is both swept (--param) and fixed (--{axis.name.replace('_', '-')})")
+            if axis.name in ("motor", "floor", "wheel_radius_error"):
+                for value in axis.values:
+                    base_robot(self, self.options_of(0) | {axis.name: tuple(value.split("+")) if axis.name == "floor"
+                                                           else value})
         if self.robot is not None:
             if spec.robot != "ddr":
                 raise ValueError(f"--robot is a user's DDR; {self.scenario} is a scenario of the {spec.robot}")
@@ -304,7 +365,7 @@ class Grid:
         """Resolved scenario values and the model parameters of point ``index``."""
         spec = get_scenario(self.scenario)
         point = self.point(index)
-        given = dict(self.fixed) | {k: v for k, v in point.items() if k not in MODEL_PARAMS}
+        given = dict(self.fixed) | {k: v for k, v in point.items() if k not in MODEL_PARAMS and k not in OPTION_AXES}
         return (resolve(spec.all_params, given, scenario=spec.name),
                 {k: v for k, v in point.items() if k in MODEL_PARAMS})
 
@@ -312,7 +373,7 @@ class Grid:
         """JSON-ready definition; its hash identifies the sweep."""
         return {
             "scenario": self.scenario, "plant": self.plant, "duration_s": self.duration,
-            "axes": [{"name": a.name, "kind": "model" if a.model else "scenario",
+            "axes": [{"name": a.name, "kind": "model" if a.model else ("option" if a.name in OPTION_AXES else "scenario"),
                       "values": [a.text(v) for v in a.values]} for a in self.axes],
             "fixed": {k: Axis(k, (), False).text(v) for k, v in self.fixed},
             "points": self.size,
@@ -321,13 +382,13 @@ class Grid:
                                                         for k, v in self.options}}),
         }
 
-    def option(self, name: str, default: Any = None) -> Any:
-        return dict(self.options).get(name, default)
-
-    def floor(self):
-        """The grid's :class:`nhsim.floors.Floor`, or None."""
-        items = self.option("floor")
-        return None if items is None else parse_floor(list(items))
+    def options_of(self, index: int) -> dict[str, Any]:
+        """The run options of point ``index``: the fixed ones, and its values on option axes (a
+        floor as a tuple of its --floor items)."""
+        out = dict(self.options) | {k: v for k, v in self.point(index).items() if k in OPTION_AXES}
+        if isinstance(out.get("floor"), str):
+            out["floor"] = tuple(out["floor"].split("+"))
+        return out
 
     def digest(self) -> str:
         text = json.dumps(self.describe(), sort_keys=True)
@@ -351,7 +412,7 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
     spec = get_scenario(grid.scenario)
     robots = min(batch, grid.size)
     dt = float(base_robot(grid).model.opt.timestep)
-    scenario_axes = [a for a in grid.axes if not a.model]
+    scenario_axes = [a for a in grid.axes if not a.model and a.name not in OPTION_AXES]
     worst = None
     for combo in itertools.product(*(a.values for a in scenario_axes)):
         given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
@@ -368,7 +429,7 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
 def _group_key(grid: Grid, index: int) -> str:
     """Points with equal keys share every scenario parameter: one planner, one torque layer."""
     values, _ = grid.values(index)
-    return json.dumps(values, sort_keys=True, default=str)
+    return json.dumps([values, grid.options_of(index)], sort_keys=True, default=str)
 
 
 def _ideal_key(grid: Grid, index: int) -> str:
@@ -394,17 +455,20 @@ class _Setup:
     period: float
     dt: float
     robot: Any  # the robot on its model before the per-point parameters
-    floor: Any = None  # the grid's Floor, or None
+    floor: Any = None  # the points' Floor, or None
+    options: dict[str, Any] = dataclasses.field(default_factory=dict)  # the points' run options
 
 
 def _setup(grid: Grid, index: int) -> _Setup:
     spec = get_scenario(grid.scenario)
     values, _ = grid.values(index)
-    robot = base_robot(grid)
+    options = grid.options_of(index)
+    robot = base_robot(grid, options)
     duration = spec.duration(robot.planner_values(values)) if grid.duration is None else float(grid.duration)
     dt = float(robot.model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
-    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot, grid.floor())  # nhsim.run's end time
+    floor = None if options.get("floor") is None else parse_floor(list(options["floor"]))
+    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot, floor, options)  # nhsim.run's end time
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):
@@ -531,8 +595,8 @@ def _run_points(grid: Grid, points: list[int], *, nthread: int, ideal, on_progre
     layer = robot.make_layer(s.values)
     floor = s.floor
     plant = MujocoPlant(robot, layer, batch=len(points), backend="batch", edits=ModelEdits(**columns),
-                        nthread=nthread, feedback=grid.option("feedback", "truth"),
-                        encoder_noise=grid.option("encoder_noise", 0.0), seed=grid.option("seed", 0),
+                        nthread=nthread, feedback=s.options.get("feedback", "truth"),
+                        encoder_noise=s.options.get("encoder_noise", 0.0), seed=s.options.get("seed", 0),
                         wheel_positions=floor is not None and bool(floor.patches))
     if columns["damping"] is not None and hasattr(layer, "damping"):
         # The rate loop's feed-forward cancels each robot's own damping.
@@ -565,10 +629,10 @@ def _single_failure(grid: Grid, index: int, reason: str) -> str:
     batch's ``reason`` is kept if that run does not fail.
     """
     values, model_values = grid.values(index)
-    robot = None if grid.robot is None else base_robot(grid)
+    robot = None if grid.robot is None else base_robot(grid, {})
     try:
-        run(grid.scenario, robot=robot, plant=grid.plant, duration=grid.duration, **dict(grid.options), **model_values,
-            **values)
+        run(grid.scenario, robot=robot, plant=grid.plant, duration=grid.duration, **grid.options_of(index),
+            **model_values, **values)
     except SimulationError as e:
         return str(e)
     return reason

@@ -31,3 +31,24 @@ def test_rows_are_the_runs_with_their_options():
 ])
 def test_bad_options_are_one_line(tmp_path, args, message):
     assert_refused(["sweep", "ddr-flatness", "--param", "friction=0.5,1", *args], message, tmp_path / "out")
+
+
+def test_option_axes_split_batches_and_rows_are_the_runs():
+    """motor and floor as axes (points with different ones run in different batches, each on its own
+    model): every row equals nhsim.run with its motor and floor; the DC motors fall behind at this
+    speed, the slope adds drift."""
+    from nhsim.sweep import parse_axis
+    from nhsim.scenarios import get_scenario
+
+    spec = get_scenario("ddr-flatness")
+    grid = Grid(scenario="ddr-flatness", axes=(parse_axis("motor=torque,dc", spec), parse_axis("floor=slope=0;slope=8", spec)),
+                fixed=(("tf", 8.0), ("timing", "smooth"), ("goal", (4.0, 2.0, 0.0))))
+    rows = sweep(grid, progress=False).rows
+    drift = {}
+    for i in range(4):
+        motor, floor = rows[i]["motor"], rows[i]["floor"]
+        m = nhsim.run("ddr-flatness", motor=motor, floor=[floor], tf=8.0, timing="smooth", goal=(4.0, 2.0, 0.0)).metrics
+        assert rows[i]["drift_final_m"] == m["drift_final_m"] and rows[i]["motor"] == m["motor"]
+        drift[motor, floor] = m["drift_final_m"]
+    assert drift["dc", "slope=0"] > drift["torque", "slope=0"]
+    assert drift["torque", "slope=8"] > drift["torque", "slope=0"]
