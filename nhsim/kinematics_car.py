@@ -85,6 +85,31 @@ def yaw_rate(q: np.ndarray, v: np.ndarray, *, L: float) -> np.ndarray:
     return np.asarray(v, dtype=float) * np.tan(_split(q)[3]) / L
 
 
+def dead_reckon(q: np.ndarray, distance: np.ndarray, phi: np.ndarray, *, L: float) -> np.ndarray:
+    """Odometry of the rear axle: the configuration after it rolled ``distance`` (m, the rear
+    encoders' mean times r) with the steering at ``phi`` over the step (rad, the steering
+    encoder's mean over it), along the arc: dtheta = distance tan(phi) / L, the chord at the
+    midpoint heading.
+
+    Args:
+      q: (B, 4) believed configurations [x, y, theta, phi].
+      distance: (B,) distance rolled (m).
+      phi: (B,) steering angle over the step (rad).
+      L: Wheelbase assumed (m).
+
+    Returns:
+      (B, 4): position and heading advanced, the steering angle q's (the caller reads its own).
+    """
+    dtheta = distance * np.tan(phi) / L
+    chord = distance * np.sinc(dtheta / (2 * np.pi))
+    heading = q[:, 2] + 0.5 * dtheta
+    out = np.array(q, dtype=float)
+    out[:, 0] += chord * np.cos(heading)
+    out[:, 1] += chord * np.sin(heading)
+    out[:, 2] += dtheta
+    return out
+
+
 def car_rate(q: np.ndarray, u: np.ndarray, *, L: float) -> np.ndarray:
     """q' = G(q) u for (B, 4) configurations and (B, 2) inputs [v, omega]; returns (B, 4)."""
     _, _, th, phi = _split(q)

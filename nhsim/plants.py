@@ -414,7 +414,7 @@ class MujocoPlant:
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)
         if feedback == "odometry" and self.access.encoders() is None:
-            robot.dead_reckon(np.zeros((1, robot.n)), np.zeros((1, robot.channels)))  # raises: no odometry
+            robot.dead_reckon(np.zeros((1, robot.n)), np.zeros((1, 1)), np.zeros((1, 1)))  # raises: no odometry
         self.hold = SampleAndHold()
         self.native = self._native_loop() if fast else None
         motors = [robot.model.actuator(n).id for n in robot.roles.motors]
@@ -548,7 +548,7 @@ class MujocoPlant:
         if self.feedback == "odometry":
             if period is not None:
                 encoder = self._encoders()
-                self.belief = self.robot.dead_reckon(self.belief, encoder - self.encoder)
+                self.belief = self.robot.dead_reckon(self.belief, encoder - self.encoder, encoder)
                 self.encoder = encoder
             extras["q_odometry"] = self.belief.copy()
         u_cmd = self.hold.sample(planner, self.t, q if self.feedback == "truth" else self.belief, period)

@@ -103,6 +103,15 @@ def test_at_low_speed_a_dc_run_is_a_torque_motor_run():
     np.testing.assert_allclose(dc.trajectory["pose"], torque.trajectory["pose"], atol=1e-9)
 
 
+def test_the_car_has_dc_motors_too():
+    """The car's rear wheels on their DC motor class (11.1 V, no-load 400 rad/s at the wheel): its lane
+    change at 1.9 m/s peak is within the supply, and equals the torque motors' run to 1e-9 m."""
+    dc, torque = nhsim.run("car-flatness", motor="dc"), nhsim.run("car-flatness")
+    assert dc.metrics["motor"] == "dc" and dc.metrics["motor_limited_fraction"] == 0.0
+    np.testing.assert_allclose(dc.metrics["backemf_damping_nms"], 2.0 / 400.0, rtol=1e-12)
+    np.testing.assert_allclose(dc.trajectory["q"], torque.trajectory["q"], atol=1e-9)
+
+
 def test_at_high_speed_the_supply_limit_shows_as_lag():
     """tf = 8 s asks 4.2 m/s, beyond the motors' 1.5 m/s no-load speed: the drive is limited in most
     samples, the robot falls behind the plan by metres, where torque motors follow it to 3 cm."""
@@ -120,7 +129,6 @@ def test_at_high_speed_the_supply_limit_shows_as_lag():
     (["run", "ddr-flatness", "--motor", "stepper"], "invalid choice: 'stepper'"),
     (["run", "hopper-reorient", "--motor", "dc"], "the hopper has no wheel motors"),
     (["run", "disk-polar", "--motor", "dc"], "the disk has no wheel motors"),
-    (["run", "car-flatness", "--motor", "dc"], "no 'dc_motor' default class"),
 ])
 def test_bad_motor_is_one_line_and_writes_nothing(tmp_path, args, message):
     assert_refused(args, message, tmp_path / "out")

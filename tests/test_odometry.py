@@ -100,3 +100,16 @@ def test_truth_records_no_belief():
 ])
 def test_bad_feedback_is_one_line_and_writes_nothing(tmp_path, args, message):
     assert_refused(args, message, tmp_path / "out")
+
+
+def test_the_car_dead_reckons_from_its_rear_wheels_and_steering():
+    """The car's odometry: the rear encoders' mean for the distance, the steering encoder for the arc
+    (kinematics_car.dead_reckon). At friction 0.3 its lane change slips: on odometry the car believes
+    it ended within 2 cm of the goal (measured 9 mm, the plan's own), while it is 0.15 m from it, its
+    odometry drift to within that belief."""
+    m = nhsim.run("car-flatness", friction=0.3, feedback="odometry").metrics
+    assert m["believed_goal_error_m"] < 0.02
+    assert m["goal_error_m"] > 0.1
+    assert abs(m["goal_error_m"] - m["odometry_drift_final_m"]) <= m["believed_goal_error_m"] + 1e-9
+    grip = nhsim.run("car-flatness", feedback="odometry").metrics
+    assert grip["odometry_drift_max_m"] < 0.01

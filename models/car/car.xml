@@ -89,6 +89,18 @@
         <!-- Torque motor, gear 1: ctrl is the rear-wheel torque in N m, limited to +-1 N m. -->
         <motor gear="1" ctrllimited="true" ctrlrange="-1 1"/>
       </default>
+      <default class="dc_motor">
+        <!-- nhsim run --motor dc: each rear wheel driven by a DC motor through a current-mode driver
+             (MuJoCo's dcmotor, input "ff": ctrl is the wheel torque asked for, clamped by the supply).
+             Not one vendor's datasheet: a drive of the F1TENTH class sized from its published figures,
+             referred to the wheel through the gearing: a 3S LiPo supply (11.1 V), no-load speed at the
+             wheel 400 rad/s (the class's 20 m/s top speed on r = 0.05 m), stall torque 2 N m per rear
+             wheel (twice the 1 N m the torque layers ask at most):
+               K = 11.1 / 400 = 0.02775 V s/rad, R = K 11.1 / 2 = 0.154 Ohm, K^2/R = 0.005 N m s/rad.
+             The full 1 N m is there up to 200 rad/s (10 m/s); above, the supply limits it. -->
+        <dcmotor gear="1" nominal="11.1 2 400" input="ff" controller="0 0 0 0 0 11.1"
+                 ctrllimited="true" ctrlrange="-1 1"/>
+      </default>
     </default>
   </default>
 

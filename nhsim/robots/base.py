@@ -199,7 +199,7 @@ class Accessor(abc.ABC):
         An accessor that overrides it keeps its robot's rate loop in Python."""
 
     def encoders(self) -> np.ndarray | None:
-        """(B, k) the angles a real robot's encoders read (rad), or None for a robot without
+        """(B, e) the angles a real robot's encoders read (rad), or None for a robot without
         odometry (:meth:`Robot.dead_reckon`)."""
         return None
 
@@ -361,11 +361,11 @@ class Robot(abc.ABC):
         del values, planner
         return {}
 
-    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray) -> np.ndarray:
-        """Odometry: the (B, n) believed configurations after the encoders moved by (B, k) angles,
-        with the parameters the planner and torque layer assume. A robot with :meth:`Accessor.encoders`
-        implements it."""
-        raise ValueError(f"the {self.name} has no odometry: feedback='odometry' applies to the ddr")
+    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray, encoder: np.ndarray) -> np.ndarray:
+        """Odometry: the (B, n) believed configurations after the encoders moved by (B, e) angles
+        ``encoder_step`` to read ``encoder`` now, with the parameters the planner and torque layer
+        assume. A robot with :meth:`Accessor.encoders` implements it."""
+        raise ValueError(f"the {self.name} has no odometry: feedback='odometry' applies to the ddr and the car")
 
     def make_layer(self, values: dict[str, Any]) -> Any:
         """The torque layer a scenario's ``inner`` names, with this robot's limits and the scenario's

@@ -337,6 +337,14 @@ class Car(Robot):
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return u[:, :1] / self.params.r
 
+    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray, encoder: np.ndarray) -> np.ndarray:
+        """From the rear wheels' encoders (their mean, times r) and the steering encoder (its mean
+        over the step for the arc, its reading now for phi)."""
+        distance = self.params.r * 0.5 * (encoder_step[:, 0] + encoder_step[:, 1])
+        out = kc.dead_reckon(q, distance, encoder[:, 2] - 0.5 * encoder_step[:, 2], L=self.params.L)
+        out[:, 3] = encoder[:, 2]
+        return out
+
     def joint_angle_rate(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The four wheels' no-slip spin rates [rear right, rear left, front right, front left]."""
         p = self.params
@@ -466,6 +474,13 @@ class _CarAccessor(Accessor):
 
     def apply(self, effort: np.ndarray) -> None:
         self.ctrl[:, self.motor_ids] = effort  # one drive channel, both rear motors
+
+    def encoders(self) -> np.ndarray:
+        """[rear right, rear left] wheel angles and the steering angle (rad)."""
+        out = np.empty((self.batch, 3))
+        out[:, 0:1], out[:, 1:2] = self.rear_qpos
+        out[:, 2] = self.steer_qpos[:, 0]
+        return out
 
     def linear_io(self) -> LinearIO:
         """The drive channel: the rear wheels' mean rate, (a + b) / 2; both rear motors take it."""

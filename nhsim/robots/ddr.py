@@ -376,7 +376,8 @@ class DifferentialDrive(Robot):
     def joint_rate_cmd(self, u: np.ndarray) -> np.ndarray:
         return kin.unicycle_to_wheels(u, r=self.params.r, b=self.params.b)
 
-    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray) -> np.ndarray:
+    def dead_reckon(self, q: np.ndarray, encoder_step: np.ndarray, encoder: np.ndarray) -> np.ndarray:
+        del encoder
         return kin.dead_reckon(q, encoder_step, r=self.params.r, b=self.params.b)
 
     def model_values(self) -> dict[str, float]:
