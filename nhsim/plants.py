@@ -416,6 +416,7 @@ class MujocoPlant:
         if feedback == "odometry" and self.access.encoders() is None:
             robot.dead_reckon(np.zeros((1, robot.n)), np.zeros((1, 1)), np.zeros((1, 1)))  # raises: no odometry
         self.hold = SampleAndHold()
+        self._rate_cmd = None
         self.native = self._native_loop() if fast else None
         motors = [robot.model.actuator(n).id for n in robot.roles.motors]
         views = self.backend.views
@@ -527,7 +528,9 @@ class MujocoPlant:
     def _steps_native(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
         """The period in one call into MuJoCo, the rate loop inside its step (:mod:`nhsim.rate_loop`)."""
         layer, native = self.torque_layer, self.native
-        native.period(layer.targets(self.hold.u_cmd))
+        # The layer's targets of the held command: the samples' joint_rate_cmd where they are the robot's.
+        cached = layer.targets == self.robot.joint_rate_cmd and self._rate_cmd is not None
+        native.period(self._rate_cmd if cached else layer.targets(self.hold.u_cmd))
         self.backend.step(nsteps)
         self.tau, peak, saturated = native.results(layer)
         # The plugin wrote ctrl inside MuJoCo's step; a batch's ctrl array holds what Python last
@@ -554,8 +557,9 @@ class MujocoPlant:
         u_cmd = self.hold.sample(planner, self.t, q if self.feedback == "truth" else self.belief, period)
         self.access.command(u_cmd)
         q_ref = _rows(planner.reference_at(self.t)[0], self.size) if isinstance(planner, OpenLoopPlanner) else None
+        self._rate_cmd = self.robot.joint_rate_cmd(u_cmd)
         return Sample(t=self.t, q=q, u=u, u_cmd=u_cmd.copy(), joint_rate=self.access.joint_rate(),
-                      joint_rate_cmd=self.robot.joint_rate_cmd(u_cmd), torque=self.tau.copy(), torque_peak=peak,
+                      joint_rate_cmd=self._rate_cmd.copy(), torque=self.tau.copy(), torque_peak=peak,
                       saturated=saturated, internal=self.hold.internal.copy(),
                       qpos=self.backend.views.field("qpos").copy(), extras={**self.access.sample(q, u, u_cmd), **extras},
                       q_ref=q_ref)

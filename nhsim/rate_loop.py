@@ -123,6 +123,10 @@ class NativeRateLoop:
         self.state = np.atleast_2d(plugin_state)[:, adr:adr + STATE_SIZE]
         self.io, self.count_limit = io, np.asarray(count_limit, dtype=float)
         self.k = len(io.scale)
+        # Live (B, k) views of the fields a period writes and reads.
+        self.target, self.peak, self.integral, self.tau, self.previous = (
+            self._channels(f) for f in (C_TARGET, C_PEAK, C_INTEGRAL, C_TAU, C_PREVIOUS))
+        self.counters = self.state[:, H_SATURATED:H_STEPS + 1]
 
     def _channels(self, field: int) -> np.ndarray:
         return self.state[:, CHANNEL_ADR + field:CHANNEL_ADR + self.k * C_SIZE:C_SIZE]
@@ -147,18 +151,17 @@ class NativeRateLoop:
 
     def period(self, target: np.ndarray) -> None:
         """Starts a planner period: (B, k) joint-rate targets (rad/s); the statistics start over."""
-        self._channels(C_TARGET)[:] = target
-        self._channels(C_PEAK)[:] = 0.0
-        self.state[:, H_SATURATED] = 0.0
-        self.state[:, H_STEPS] = 0.0
+        self.target[:] = target
+        self.peak[:] = 0.0
+        self.counters[:] = 0.0
 
     def results(self, pid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The period's last torques (B, k), peaks (B, k) and saturated steps (B,); stores the
         integral (and the previous rate) back into the layer."""
-        pid.integral[:] = self._channels(C_INTEGRAL)
+        pid.integral[:] = self.integral
         if self.state[0, H_HAS_PREVIOUS]:
-            pid.previous = self._channels(C_PREVIOUS).copy()
-        return self._channels(C_TAU).copy(), self._channels(C_PEAK).copy(), self.state[:, H_SATURATED].copy()
+            pid.previous = self.previous.copy()
+        return self.tau.copy(), self.peak.copy(), self.state[:, H_SATURATED].copy()
 
     def disarm(self) -> None:
         self.state[:, H_ARMED] = 0.0
