@@ -65,7 +65,8 @@ def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str) -> None:
     if check_motor(motor) == "torque":
         return
     if not roles.motors:
-        raise ValueError(f"the {robot} has no wheel motors: motor applies to wheeled robots (ddr, car)")
+        raise ValueError(f"the {robot} has no wheel motors: motor applies to a robot whose description names them "
+                         f"(Roles.motors)")
     default = spec.find_default(DC_MOTOR_CLASS)
     if default is None or default.actuator.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR:
         raise ValueError(f"the {robot} model has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the "

@@ -25,9 +25,22 @@ from nhsim.integrate import Prescribed, closed_loop, command_each
 from nhsim.rate_loop import NativeRateLoop, instance_of
 from nhsim.robots.base import Accessor, Robot, RobotState, Views
 
-__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold", "FEEDBACK"]
+__all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold", "FEEDBACK", "check_feedback"]
 
 FEEDBACK = ("truth", "odometry")  # what the planner reads on physics
+
+
+def check_feedback(feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0) -> tuple[str, float, int]:
+    """Validates the feedback options of a physics run (see :class:`MujocoPlant`); raises ValueError
+    in one line naming the allowed values."""
+    if feedback not in FEEDBACK:
+        raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
+    if isinstance(encoder_noise, bool) or not (isinstance(encoder_noise, (int, float)) and
+                                               math.isfinite(encoder_noise) and encoder_noise >= 0):
+        raise ValueError(f"encoder_noise must be a finite number >= 0 (rad), got {encoder_noise!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
+    return feedback, float(encoder_noise), seed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -392,14 +405,7 @@ class MujocoPlant:
         backend = ("single" if batch == 1 and edits is None else "batch") if backend is None else backend
         if backend not in ("single", "batch") or (backend == "single" and (batch != 1 or edits is not None)):
             raise ValueError(f"backend must be 'batch', or 'single' for one robot with no edits, got {backend!r}")
-        if feedback not in FEEDBACK:
-            raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
-        if isinstance(encoder_noise, bool) or not (isinstance(encoder_noise, (int, float)) and
-                                                   math.isfinite(encoder_noise) and encoder_noise >= 0):
-            raise ValueError(f"encoder_noise must be a finite number >= 0 (rad), got {encoder_noise!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
-        self.feedback, self.encoder_noise, self.seed = feedback, float(encoder_noise), seed
+        self.feedback, self.encoder_noise, self.seed = check_feedback(feedback, encoder_noise, seed)
         self.robot, self.model, self.torque_layer = robot, robot.model, torque_layer
         self.params = robot.params
         self.dt = float(self.model.opt.timestep)
@@ -414,7 +420,8 @@ class MujocoPlant:
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)
         if feedback == "odometry" and self.access.encoders() is None:
-            robot.dead_reckon(np.zeros((1, robot.n)), np.zeros((1, 1)), np.zeros((1, 1)))  # raises: no odometry
+            raise ValueError(f"the {robot.name} has no odometry: its description reads no encoders "
+                             f"(Accessor.encoders, Robot.dead_reckon)")
         self.hold = SampleAndHold()
         self._rate_cmd = None
         self.native = self._native_loop() if fast else None

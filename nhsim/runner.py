@@ -16,7 +16,7 @@ from nhsim.loop import (check_batch, check_duration, check_run_work, check_timin
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
-from nhsim.plants import FEEDBACK, IdealPlant, MujocoPlant
+from nhsim.plants import IdealPlant, MujocoPlant, check_feedback
 from nhsim.results import RunResult
 from nhsim.robots import Robot, describe, robot_class
 from nhsim.scenario import Scenario
@@ -106,8 +106,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         check_motor(motor)
     if floor is not None and not isinstance(floor, Floor):
         floor = parse_floor([floor] if isinstance(floor, str) else list(floor))
-    if feedback not in FEEDBACK:
-        raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
+    check_feedback(feedback, encoder_noise, seed)
     robot_ = edited_robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset,
                           motor=motor, floor=floor, wheel_radius_error=wheel_radius_error)
     model = robot_.model

@@ -61,7 +61,7 @@ from nhsim.loop import (check_duration, check_timing, check_work, first_robot, p
                         simulate)
 from nhsim.models import load_model, load_spec, scene_path
 from nhsim.params import Param, resolve
-from nhsim.plants import IdealPlant, MujocoPlant, SimulationError
+from nhsim.plants import IdealPlant, MujocoPlant, SimulationError, check_feedback
 from nhsim.progress import Bar
 from nhsim.results import atomic_write, check_writable, remove_strays, write_json
 from nhsim.robots import describe
@@ -326,8 +326,7 @@ class Grid:
             if name not in RUN_OPTIONS:
                 raise ValueError(f"unknown run option {name!r}; choose from: {', '.join(RUN_OPTIONS)}")
         option = dict(self.options)
-        if option.get("feedback", "truth") not in ("truth", "odometry"):
-            raise ValueError(f"feedback must be one of: truth, odometry, got {option['feedback']!r}")
+        check_feedback(option.get("feedback", "truth"), option.get("encoder_noise", 0.0), option.get("seed", 0))
         if "floor" in option:
             parse_floor(list(option["floor"]))
         if any(k in option for k in ("motor", "floor", "wheel_radius_error")):

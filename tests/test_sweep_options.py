@@ -28,6 +28,8 @@ def test_rows_are_the_runs_with_their_options():
 @pytest.mark.parametrize("args,message", [
     (["--motor", "dc", "--floor", "slope=100"], "degrees in [0, 90)"),
     (["--wheel-radius-error", "0.1"], "needs 2 fractions"),
+    (["--feedback", "odometry", "--encoder-noise", "-1"], "encoder_noise must be a finite number >= 0"),
+    (["--seed", "-2"], "seed must be a whole number >= 0"),
 ])
 def test_bad_options_are_one_line(tmp_path, args, message):
     assert_refused(["sweep", "ddr-flatness", "--param", "friction=0.5,1", *args], message, tmp_path / "out")

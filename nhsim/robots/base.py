@@ -365,7 +365,7 @@ class Robot(abc.ABC):
         """Odometry: the (B, n) believed configurations after the encoders moved by (B, e) angles
         ``encoder_step`` to read ``encoder`` now, with the parameters the planner and torque layer
         assume. A robot with :meth:`Accessor.encoders` implements it."""
-        raise ValueError(f"the {self.name} has no odometry: feedback='odometry' applies to the ddr and the car")
+        raise NotImplementedError(f"the {self.name}'s accessor reads encoders but its description has no dead_reckon")
 
     def make_layer(self, values: dict[str, Any]) -> Any:
         """The torque layer a scenario's ``inner`` names, with this robot's limits and the scenario's
