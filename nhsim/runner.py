@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from controllers.base import Planner
@@ -135,39 +137,26 @@ def edited_robot(spec: Scenario, own: Robot | None, *, friction=None, mass=None,
                  motor=None, floor=None, wheel_radius_error=None) -> Robot:
     """The run's robot (nhsim's for ``spec``, or ``own``) on its compiled model with the model edits
     in effect; with a wheel-radius error, the description as assumed on the model as built."""
-    robot = _robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor,
-                   floor=floor)
-    if wheel_radius_error is None:
-        return robot
-    return _mismatched(robot, spec, own, wheel_radius_error,
-                       ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor), friction)
-
-
-def _robot(spec: Scenario, own: Robot | None, *, friction, mass, damping, com_offset, motor, floor) -> Robot:
-    """The run's robot on its compiled model, with the model edits in effect."""
-    if own is None:
-        edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
-        model = edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
-                                 robot=spec.robot).compile()
-        return describe(spec.robot, model)
-    edits = ModelEdits(friction=friction, mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
-    if edits == ModelEdits():
-        return own
-    return own.rebuild(edits.apply_spec(own.roles, own.source_spec(), robot=own.name).compile())
-
-
-def _mismatched(nominal: Robot, spec: Scenario, own: Robot | None, error, edits: ModelEdits, friction) -> Robot:
-    """The nominal description on a model whose wheels are (1 + error) times the radius it assumes."""
-    error = check_wheel_radius_error(error, nominal.roles, robot=nominal.name)
-    if own is None:
-        source = load_spec(spec.robot, friction=friction)
+    edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
+    if own is not None and friction is None and edits == ModelEdits():
+        nominal = own
     else:
-        source = ModelEdits(friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name)
-    physical = edits.apply_spec(nominal.roles, source, robot=nominal.name)
+        model = _edited_spec(spec, own, friction, edits).compile()
+        nominal = describe(spec.robot, model) if own is None else own.rebuild(model)
+    if wheel_radius_error is None:
+        return nominal
+    error = check_wheel_radius_error(wheel_radius_error, nominal.roles, robot=nominal.name)
+    physical = _edited_spec(spec, own, friction, edits)
     apply_wheel_radius_error(physical, nominal.roles, error)
-    robot = nominal.on_model(physical.compile())
-    robot.wheel_radius_error = error
-    return robot
+    return nominal.on_model(physical.compile(), wheel_radius_error=error)
+
+
+def _edited_spec(spec: Scenario, own: Robot | None, friction, edits: ModelEdits) -> mujoco.MjSpec:
+    """The scene of nhsim's robot for ``spec`` (or of ``own``) with the friction and the edits set."""
+    if own is None:
+        return edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
+                                robot=spec.robot)
+    return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name)
 
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],
@@ -216,7 +205,7 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
             under = friction_under(floor, robot.floor_friction(), one["wheel_xy"])
             trajectory.update(wheel_xy=one["wheel_xy"], wheel_friction=under)
             metrics["patch_time_fraction"] = float(np.mean(np.any(under != robot.floor_friction(), axis=1)))
-    error = getattr(robot, "wheel_radius_error", None)
+    error = robot.wheel_radius_error
     if error is not None:
         metrics["wheel_radius_error"] = list(error)
         metrics["wheel_radius_true_m"] = [float(robot.model.geom(n).size.max()) for n in robot.roles.wheel_geoms]

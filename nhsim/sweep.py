@@ -473,9 +473,8 @@ def _setup(grid: Grid, index: int) -> _Setup:
 def _robot(s: _Setup, model: mujoco.MjModel):
     """The sweep's robot on a point's own compiled model (the description as assumed, where the
     wheels differ from it)."""
-    if getattr(s.robot, "wheel_radius_error", None) is not None:
-        robot = s.robot.on_model(model)
-        return robot
+    if s.robot.wheel_radius_error is not None:
+        return s.robot.on_model(model)
     return s.robot.rebuild(model)
 
 

@@ -245,19 +245,24 @@ class Robot(abc.ABC):
     # batch keeping one MjData per simulation holds.
     reads_step_fields: bool = False
     input_coordinates: tuple[int, ...] | None = None
+    # Fractions by which the stepped model's wheels differ from the radius these parameters assume
+    # (:meth:`on_model`), or None: the model is the one described.
+    wheel_radius_error: tuple[float, ...] | None = None
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
         self.params = self.read_params(model)
 
-    def on_model(self, model: mujoco.MjModel) -> "Robot":
+    def on_model(self, model: mujoco.MjModel, *, wheel_radius_error: tuple[float, ...] | None = None) -> "Robot":
         """This description, as the planner, the torque layers and odometry assume the robot, on
         another physical model of the same structure (wheels of another size than assumed): the
-        plants step ``model``; the parameters stay these."""
+        plants step ``model``; the parameters stay these. ``wheel_radius_error`` is recorded."""
         import copy
 
         robot = copy.copy(self)
         robot.model = model
+        if wheel_radius_error is not None:
+            robot.wheel_radius_error = wheel_radius_error
         return robot
 
     @abc.abstractmethod
