@@ -87,6 +87,30 @@ def add_robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--base", default=None, metavar="BODY", help="the body whose +x is forward (default: the free body)")
 
 
+def add_drift_options(p: argparse.ArgumentParser, *, each: str = "") -> None:
+    """--motor, --floor, --wheel-radius-error, --feedback, --encoder-noise, --seed: the run options
+    of :data:`nhsim.runner.RUN_OPTIONS` (``each`` prefixes the help, e.g. "every point's")."""
+    p.add_argument("--wheel-radius-error", type=_fractions, default=None, metavar="R,L",
+                   help=each + "wheels larger by these fractions (negative: smaller) than the radius assumed")
+    p.add_argument("--floor", action="append", default=None, metavar="patch=x0,y0,x1,y1,mu|slope=DEG[,HEADING]",
+                   help=each + "friction patch (repeatable; e.g. an ice strip patch=2,-1,2.5,1,0.05) or slope")
+    p.add_argument("--motor", default=None, choices=("torque", "dc"),
+                   help=each + "wheel motors: ideal torque motors (default) or DC motors through a current-mode driver")
+    p.add_argument("--feedback", default=None, choices=("truth", "odometry"),
+                   help=each + "pose the planner reads: MuJoCo's (default) or dead reckoning of the wheel encoders")
+    p.add_argument("--encoder-noise", type=float, default=None, metavar="RAD",
+                   help="with --feedback odometry: Gaussian noise on each encoder reading (rad)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the encoder noise")
+
+
+def drift_options(args) -> dict:
+    """The options of :func:`add_drift_options` that were given, as ``nhsim.run`` takes them (a floor
+    as the tuple of its items)."""
+    given = {"wheel_radius_error": args.wheel_radius_error, "floor": tuple(args.floor) if args.floor else None,
+             "motor": args.motor, "feedback": args.feedback, "encoder_noise": args.encoder_noise, "seed": args.seed}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def own_robot(args):
     """The user's :class:`nhsim.robots.DifferentialDrive` of --robot/--wheels/--base, or None."""
     if args.robot is None:
@@ -120,10 +144,8 @@ def _cmd_run(args) -> int:
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
-                       damping=args.damping, com_offset=args.com_offset, wheel_radius_error=args.wheel_radius_error,
-                       motor=args.motor, floor=args.floor, feedback=args.feedback,
-                       encoder_noise=args.encoder_noise, seed=args.seed, duration=args.duration,
-                       progress=args.progress, **params)
+                       damping=args.damping, com_offset=args.com_offset, duration=args.duration,
+                       progress=args.progress, **drift_options(args), **params)
     result.save(out, video=video is not None, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
@@ -155,17 +177,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
     r.add_argument("--com-offset", type=float, default=None, metavar="M",
                    help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
-    r.add_argument("--wheel-radius-error", type=_fractions, default=None, metavar="R,L",
-                   help="the model's wheels larger by these fractions (negative: smaller) than the radius assumed")
-    r.add_argument("--floor", action="append", default=None, metavar="patch=x0,y0,x1,y1,mu|slope=DEG[,HEADING]",
-                   help="a friction patch (repeatable; e.g. an ice strip patch=2,-1,2.5,1,0.05) or a slope")
-    r.add_argument("--motor", default=None, choices=("torque", "dc"),
-                   help="wheel motors: ideal torque motors (default) or 12 V DC motors through a current-mode driver")
-    r.add_argument("--feedback", default="truth", choices=("truth", "odometry"),
-                   help="the pose the planner reads: MuJoCo's (default) or dead reckoning of the wheel encoders")
-    r.add_argument("--encoder-noise", type=float, default=0.0, metavar="RAD",
-                   help="with --feedback odometry: Gaussian noise on each encoder reading (rad)")
-    r.add_argument("--seed", type=int, default=0, help="seed of the encoder noise")
+    add_drift_options(r)
     r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r)

@@ -37,16 +37,9 @@ def add_parser(subparsers) -> None:
 
     add_robot_options(p)
     p.add_argument("--plant", default="mujoco", choices=("mujoco", "ideal"))
-    from nhsim.cli import _fractions
+    from nhsim.cli import add_drift_options
 
-    p.add_argument("--motor", default=None, choices=("torque", "dc"), help="every point's wheel motors (as nhsim run)")
-    p.add_argument("--floor", action="append", default=None, metavar="patch=...|slope=...",
-                   help="every point's floor patches and slope (as nhsim run)")
-    p.add_argument("--wheel-radius-error", type=_fractions, default=None, metavar="R,L",
-                   help="every point's wheel-radius error (as nhsim run)")
-    p.add_argument("--feedback", default=None, choices=("truth", "odometry"), help="what the planner reads (as nhsim run)")
-    p.add_argument("--encoder-noise", type=float, default=None, metavar="RAD", help="encoder noise with odometry")
-    p.add_argument("--seed", type=int, default=None, help="seed of the encoder noise")
+    add_drift_options(p, each="every point's ")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--out", default=None, help="output folder (default renders/SCENARIO-sweep)")
     p.add_argument("--batch", type=int, default=256, help="most simulations stepped together (default 256)")
@@ -85,10 +78,9 @@ def _cmd_sweep(args) -> int:
     own = own_robot(args)  # refuses a bad file or wheels in one line before anything is written
     robot = None if own is None else RobotFile(source=own.description.source, wheels=own.description.wheel_joints,
                                                base=args.base)
-    options = tuple((name, value) for name, value in (
-        ("motor", args.motor), ("floor", tuple(args.floor) if args.floor else None),
-        ("wheel_radius_error", args.wheel_radius_error), ("feedback", args.feedback),
-        ("encoder_noise", args.encoder_noise), ("seed", args.seed)) if value is not None)
+    from nhsim.cli import drift_options
+
+    options = tuple(drift_options(args).items())
     grid = Grid(scenario=scenario.name, axes=axes, fixed=_fixed(scenario, args.set or []), plant=args.plant,
                 duration=args.duration, robot=robot, options=options)
     out = Path(args.out) if args.out else Path("renders") / f"{scenario.name}-sweep"
