@@ -209,11 +209,16 @@ def _option_values(name: str, text: str) -> list:
             return [tuple(float(x) for x in part.split(",")) for part in text.split(";")]
         values = [part.strip() for part in text.split(";")]
         for value in values:
-            parse_floor(value.split("+"))
+            parse_floor(_option(name, value))
         return values
     except ValueError as e:
         detail = f": {e}" if str(e) else ""
         raise ValueError(f"{form}, got {text!r}{detail}") from None
+
+
+def _option(name: str, value: Any) -> Any:
+    """An option axis's value as ``nhsim.run`` takes it: a floor's "ITEM+ITEM" as its items."""
+    return tuple(value.split("+")) if name == "floor" and isinstance(value, str) else value
 
 
 def _nonnegative(name: str, value: float) -> float:
@@ -337,8 +342,7 @@ class Grid:
                 raise ValueError(f"{axis.name} is both swept (--param) and fixed (--{axis.name.replace('_', '-')})")
             if axis.name in ("motor", "floor", "wheel_radius_error"):
                 for value in axis.values:
-                    base_robot(self, self.options_of(0) | {axis.name: tuple(value.split("+")) if axis.name == "floor"
-                                                           else value})
+                    base_robot(self, self.options_of(0) | {axis.name: _option(axis.name, value)})
         if self.robot is not None:
             if spec.robot != "ddr":
                 raise ValueError(f"--robot is a user's DDR; {self.scenario} is a scenario of the {spec.robot}")
@@ -384,10 +388,7 @@ class Grid:
     def options_of(self, index: int) -> dict[str, Any]:
         """The run options of point ``index``: the fixed ones, and its values on option axes (a
         floor as a tuple of its --floor items)."""
-        out = dict(self.options) | {k: v for k, v in self.point(index).items() if k in OPTION_AXES}
-        if isinstance(out.get("floor"), str):
-            out["floor"] = tuple(out["floor"].split("+"))
-        return out
+        return dict(self.options) | {k: _option(k, v) for k, v in self.point(index).items() if k in OPTION_AXES}
 
     def digest(self) -> str:
         text = json.dumps(self.describe(), sort_keys=True)
