@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 
 import nhsim
-from controllers import GtBLinearizing, Planner
+from controllers import GtBLinearizing
 from nhsim.edits import ModelEdits
 from nhsim.loop import simulate
 from nhsim.plants import IdealPlant, MujocoPlant
 from nhsim.robots import DifferentialDrive
+from planners import Ramp
 
 MODELS = Path(__file__).parent / "models"
 TENDON = (MODELS / "tendon_ddr.xml", ("spin_r", "spin_l"))
@@ -31,16 +32,6 @@ PLAN = {"tf": 10.0, "timing": "smooth", "goal": (2.0, 1.0, 0.0)}
 def robot(which):
     path, wheels = which
     return DifferentialDrive.from_mjcf(path, wheels=wheels)
-
-
-class Ramp(Planner):
-    """u_d = (a_v t, a_w t): a constant commanded acceleration."""
-
-    def __init__(self, a_v, a_w):
-        self.a = np.array([a_v, a_w])
-
-    def command(self, t, pose, internal):
-        return np.tile(self.a * t, (len(pose), 1))
 
 
 @pytest.mark.parametrize("which", [TENDON, SKID], ids=["tendon", "skid"])

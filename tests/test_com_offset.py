@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 
 import nhsim
-from controllers import GtBLinearizing, Planner
+from controllers import GtBLinearizing
 from controllers.joint_pid import JointRatePID
 from nhsim.edits import ModelEdits
 from nhsim.loop import simulate
 from nhsim.plants import MujocoPlant
 from nhsim.robots import describe
+from planners import Constant, Ramp
 
 ROBOT = describe("ddr", nhsim.load_model("ddr"))
 CHASSIS_MASS = 8.0  # kg (models/ddr/ddr.xml)
@@ -18,22 +19,6 @@ CHASSIS_MASS = 8.0  # kg (models/ddr/ddr.xml)
 
 def offset_robot(d):
     return describe("ddr", ModelEdits(com_offset=d).apply_spec(ROBOT.roles, nhsim.load_spec("ddr")).compile())
-
-
-class Hold(Planner):
-    def __init__(self, v, w):
-        self.u = np.array([v, w])
-
-    def command(self, t, pose, internal):
-        return np.tile(self.u, (len(pose), 1))
-
-
-class Ramp(Planner):
-    def __init__(self, a_v, a_w):
-        self.a = np.array([a_v, a_w])
-
-    def command(self, t, pose, internal):
-        return np.tile(self.a * t, (len(pose), 1))
 
 
 def test_batch_models_equal_compiled_models_and_J_gains_m_d_squared():
@@ -66,7 +51,7 @@ def test_turning_in_place_the_wheels_pull_the_centre_of_mass_round():
         robot = offset_robot(d)
         layer = JointRatePID(targets=robot.joint_rate_cmd, channels=2, torque_limit=robot.torque_limit,
                              damping=robot.rate_damping)
-        out = simulate(MujocoPlant(robot, layer), Hold(0.0, w), start=np.zeros((1, 3)), duration=4.0, period=0.01)
+        out = simulate(MujocoPlant(robot, layer), Constant(0.0, w), start=np.zeros((1, 3)), duration=4.0, period=0.01)
         late = out["t"] > 3.0
         sums[d] = float(np.mean(out["torque"][late, 0].sum(axis=1)))
     assert abs(sums[0.0]) < 1e-3

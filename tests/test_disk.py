@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import nhsim
-from controllers.base import Planner
 from controllers.disk_planners import DiskSinusoids
 from controllers import GtBLinearizing, JointRatePID
 from nhsim import kinematics as kin
@@ -18,27 +17,12 @@ from nhsim.robots.disk import disk_params
 from nhsim.plants import MujocoPlant
 from nhsim.robots import RobotState, describe
 from nhsim.disk_scenarios import DISK_RADIUS, FEASIBLE_TIMING
+from planners import Constant, Ramp
 from nhsim.loop import simulate
 
 MODEL = nhsim.load_model("disk")
 P = disk_params(MODEL)
 ROBOT = describe("disk", MODEL)
-
-
-class Constant(Planner):
-    def __init__(self, v, omega):
-        self.u = (v, omega)
-
-    def command(self, t, pose, internal):
-        return np.tile(self.u, (len(pose), 1))
-
-
-class Ramp(Planner):
-    def __init__(self, a_v, a_w):
-        self.a = np.array([a_v, a_w])
-
-    def command(self, t, pose, internal):
-        return np.tile(self.a * t, (len(pose), 1))
 
 
 def pid(*, kp=(1.2, 0.2), ki=(12.0, 2.0), kd=0.0):

@@ -7,6 +7,7 @@ from cli_refusal import assert_refused
 
 import nhsim
 from controllers import Planner
+from planners import Constant
 from nhsim.floors import Floor, Patch, friction_under, parse_floor
 
 
@@ -17,11 +18,6 @@ class Accelerate(Planner):
     def command(self, t, pose, internal):
         v = 3.0 * (0.5 - 0.5 * np.cos(np.pi * min(t, 3.0) / 3.0))
         return np.tile([v, 0.0], (len(pose), 1))
-
-
-class Hold(Planner):
-    def command(self, t, pose, internal):
-        return np.zeros((len(pose), 2))
 
 
 def test_an_ice_strip_raises_slip_only_while_a_wheel_is_on_it():
@@ -49,12 +45,12 @@ def test_on_a_slope_the_pid_holds_where_the_torque_allows():
     = 0.75 N m per wheel, within the 3 N m limit), the robot rolls back under 2 cm and then stays
     (under 1 mm in the last second). On 60 degrees the motors would need 3.73 N m: the report says
     it cannot hold, and the robot slides off at the limit."""
-    gentle = nhsim.run(Hold(), duration=3.0, floor=["slope=10"])
+    gentle = nhsim.run(Constant(0.0, 0.0), duration=3.0, floor=["slope=10"])
     q, t = gentle.trajectory["pose"], gentle.trajectory["t"]
     assert gentle.metrics["slope_holdable"] and gentle.metrics["slope_hold_torque_nm"] == pytest.approx(0.747, abs=1e-3)
     assert np.linalg.norm(q[-1, :2] - q[0, :2]) < 0.02
     assert np.linalg.norm(q[-1, :2] - q[t >= 2.0][0, :2]) < 1e-3
-    steep = nhsim.run(Hold(), duration=3.0, floor=["slope=60"])
+    steep = nhsim.run(Constant(0.0, 0.0), duration=3.0, floor=["slope=60"])
     assert not steep.metrics["slope_holdable"] and steep.metrics["slope_hold_torque_nm"] > 3.0
     q = steep.trajectory["pose"]
     assert q[-1, 0] < -1.0  # down the slope, which rises towards +x
