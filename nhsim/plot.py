@@ -10,7 +10,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["plot_run", "subplots", "draw_paths", "draw_patches", "finish_path", "torque_panel", "save_figure"]
+__all__ = ["plot_run", "subplots", "draw_paths", "draw_patches", "finish_path", "command_panel", "saturation_title",
+           "torque_panel", "save_figure"]
 
 
 # Fixed margins (inches) room for tick labels, axis labels, panel titles and the figure's title.
@@ -59,6 +60,22 @@ def draw_patches(a, patches) -> None:
         a.text((x0 + x1) / 2, y1, f"mu {mu:g}", ha="center", va="bottom", fontsize=7, color="0.3")
 
 
+def command_panel(a, t: np.ndarray, command: np.ndarray, measured: np.ndarray,
+                  series: tuple[tuple[str, str], ...], *, title: str, ylabel: str | None = None) -> None:
+    """Each (N, k) commanded rate (solid, faint) against its measurement (dashed), series
+    ((label, colour), ...) by column."""
+    for i, (name, c) in enumerate(series):
+        a.plot(t, command[:, i], "-", color=c, alpha=0.5, lw=2, label=f"{name} command")
+        a.plot(t, measured[:, i], "--", color=c, lw=1, label=f"{name} measured")
+    a.set(xlabel="t (s)", title=title, **({} if ylabel is None else {"ylabel": ylabel}))
+    a.legend(fontsize=8)
+
+
+def saturation_title(title: str, fraction: float | None, limit: str = "at the limit") -> str:
+    """A torque panel's title with the share of time at the torque limit (none on the ideal plant)."""
+    return title + (f": {100 * fraction:.1f} % of the time {limit}" if fraction is not None else "")
+
+
 def torque_panel(a, t: np.ndarray, torque: np.ndarray, series: tuple[tuple[str, str], ...]) -> None:
     """Each actuator's (N, k) torque against t, series ((label, colour), ...) by column, or a note
     that the ideal plant has none (all NaN)."""
@@ -93,17 +110,12 @@ def plot_run(result, file) -> None:
     a.plot(*T["pose"][0, :2], "ko", ms=5)
     finish_path(a, m["params"].get("goal"),
                 title=f"path: drift {m['drift_final_m']:.3g} m final, {m['drift_max_m']:.3g} m max")
-    a = ax[0, 1]
-    for i, (name, c) in enumerate((("right", "tab:green"), ("left", "tab:purple"))):
-        a.plot(t, T["wheel_speed_cmd"][:, i], "-", color=c, alpha=0.5, lw=2, label=f"{name} command")
-        a.plot(t, T["wheel_speed"][:, i], "--", color=c, lw=1, label=f"{name} measured")
-    a.set(xlabel="t (s)", ylabel="wheel speed (rad/s)", title="wheel speeds vs commands")
-    a.legend(fontsize=8)
+    wheels = (("right", "tab:green"), ("left", "tab:purple"))
+    command_panel(ax[0, 1], t, T["wheel_speed_cmd"], T["wheel_speed"], wheels, title="wheel speeds vs commands",
+                  ylabel="wheel speed (rad/s)")
     a = ax[1, 0]
-    torque_panel(a, t, T["torque"], (("right", "tab:green"), ("left", "tab:purple")))
-    sat = m["torque_saturation_fraction"]
-    a.set(xlabel="t (s)", ylabel="torque (N m)",
-          title="motor torques" + (f": {100 * sat:.1f} % of the time at the limit" if sat is not None else ""))
+    torque_panel(a, t, T["torque"], wheels)
+    a.set(xlabel="t (s)", ylabel="torque (N m)", title=saturation_title("motor torques", m["torque_saturation_fraction"]))
     a = ax[1, 1]
     a.plot(t, 1e3 * T["lateral_slip"], color="tab:orange", label="lateral slip of axle midpoint")
     a.plot(t, 1e3 * T["wheel_slip"][:, 0], color="tab:green", lw=0.8, label="right wheel slip")

@@ -158,7 +158,7 @@ def disk_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray]
 
 def plot_disk(result: RunResult, file) -> None:
     """A 2x2 summary of a disk run into a PNG file object: path, rates, torques, slip."""
-    from nhsim.plot import draw_paths, finish_path, save_figure, subplots, torque_panel
+    from nhsim.plot import command_panel, draw_paths, finish_path, saturation_title, save_figure, subplots, torque_panel
 
     m, T = result.metrics, result.trajectory
     t = T["t"]
@@ -169,16 +169,12 @@ def plot_disk(result: RunResult, file) -> None:
     finish_path(a, m["params"].get("goal"), title=f"path: drift {m['drift_final_m']:.3g} m final, "
                 f"{m['drift_max_m']:.3g} m max\narc s = r phi drift {m['arc_drift_final_m']:.3g} m")
     a = ax[0, 1]
-    for i, (name, c) in enumerate((("v = r phi' (m/s)", "tab:green"), ("omega (rad/s)", "tab:purple"))):
-        a.plot(t, T["u_cmd"][:, i], "-", color=c, alpha=0.5, lw=2, label=f"{name} command")
-        a.plot(t, T["velocity"][:, i], "--", color=c, lw=1, label=f"{name} measured")
-    a.set(xlabel="t (s)", title="rolling and turning rates vs commands")
-    a.legend(fontsize=8)
+    command_panel(a, t, T["u_cmd"], T["velocity"], (("v = r phi' (m/s)", "tab:green"), ("omega (rad/s)", "tab:purple")),
+                  title="rolling and turning rates vs commands")
     a = ax[1, 0]
     torque_panel(a, t, T["torque"], (("roll", "tab:green"), ("turn", "tab:purple")))
-    sat = m["torque_saturation_fraction"]
     a.set(xlabel="t (s)", ylabel="torque (N m)",
-          title="motor torques" + (f": {100 * sat:.1f} % of the time at a limit" if sat is not None else ""))
+          title=saturation_title("motor torques", m["torque_saturation_fraction"], "at a limit"))
     a = ax[1, 1]
     a.plot(t, 1e3 * T["slip"][:, 1], color="tab:orange", label="lateral slip of the contact")
     a.plot(t, 1e3 * T["slip"][:, 0], color="tab:green", lw=0.8, label="rolling slip of the contact")
