@@ -6,6 +6,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from random_controls import assert_steps_clean
 
 import nhsim
 from controllers import GtBLinearizing, JointRatePID, Planner
@@ -56,16 +57,7 @@ def layers(robot):
 def test_random_bounded_controls_raise_no_warning(name):
     """2 s of seeded random ctrl within each actuator's ctrlrange (changed every 50 ms): no MuJoCo
     warning, finite state."""
-    model = make(name).model
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(7)
-    low, high = model.actuator_ctrlrange.T
-    for k in range(1000):
-        if k % 25 == 0:
-            data.ctrl[:] = rng.uniform(low, high)
-        mujoco.mj_step(model, data)
-    assert data.warning.number.sum() == 0
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+    assert_steps_clean(make(name).model, steps=1000, every=25, seed=7)
 
 
 @pytest.mark.parametrize("name", ROBOTS)

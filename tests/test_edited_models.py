@@ -1,9 +1,8 @@
 """Every drift source's model edit compiles, and steps under random bounded controls with zero MuJoCo
 warnings, alone and together (the models the runs and sweeps step)."""
 
-import mujoco
-import numpy as np
 import pytest
+from random_controls import assert_steps_clean
 
 import nhsim
 from nhsim.edits import ModelEdits, apply_wheel_radius_error
@@ -28,13 +27,4 @@ def test_edited_model_steps_clean(robot, name):
         apply_wheel_radius_error(spec, roles, (0.03, -0.02) + (0.01, 0.0) * (robot == "car"))
     else:
         EDITS[name].apply_spec(roles, spec, robot=robot)
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(0)
-    low, high = model.actuator_ctrlrange.T
-    for k in range(1500):
-        if k % 50 == 0:
-            data.ctrl[:] = rng.uniform(low, high)
-        mujoco.mj_step(model, data)
-    assert not any(w.number for w in data.warning), [mujoco.mjtWarning(i).name for i, w in enumerate(data.warning) if w.number]
-    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+    assert_steps_clean(spec.compile(), steps=1500, every=50, seed=0)
