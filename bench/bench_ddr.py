@@ -1,8 +1,8 @@
 """Closed-loop cost of the torque stack against raw mj_step, on the same DDR model, in one run.
 
 Prints steps/s and us/step for: raw mj_step (constant ctrl), the full closed loop (planner at
-100 Hz, torque layer and recorder) with the PID layer (inside MuJoCo's step, nhsim.rate_loop, and
-as the plain Python reference) and with the G^T B linearizing layer, and the ratios closed/raw.
+100 Hz, torque layer and recorder) with the PID layer and with the G^T B linearizing layer, each
+inside MuJoCo's step (nhsim.rate_loop) and as the plain Python reference, and the ratios closed/raw.
 Aims: PID >= 0.8, linearizing >= 0.5.
 
 Usage: python bench/bench_ddr.py [--seconds 20] [--repeat 3]
@@ -72,12 +72,13 @@ def main() -> None:
     steps = int(args.seconds / model.opt.timestep)
     raw = max(raw_steps_per_s(model, steps) for _ in range(args.repeat))
     print(f"model ddr, timestep {model.opt.timestep * 1e3:g} ms, {steps} steps per measurement, best of {args.repeat}")
-    print(f"raw mj_step                            {raw:10,.0f} steps/s  ({1e6 / raw:6.2f} us/step)")
-    cases = [("pid", True, "PID in the step"), ("pid", False, "PID in Python"), ("fl", True, "G^T B, Python")]
+    print(f"raw mj_step                             {raw:10,.0f} steps/s  ({1e6 / raw:6.2f} us/step)")
+    cases = [("pid", True, "PID in the step"), ("pid", False, "PID in Python"), ("fl", True, "G^T B in the step"),
+             ("fl", False, "G^T B in Python")]
     for inner, fast, layer in cases:
         for label, fn in (("ddr-flatness planner", closed_loop_steps_per_s), ("constant planner", stack_only_steps_per_s)):
             closed = max(fn(model, inner, args.seconds, fast) for _ in range(args.repeat))
-            print(f"{layer:<16} {label:<21} {closed:10,.0f} steps/s  ({1e6 / closed:6.2f} us/step)  "
+            print(f"{layer:<17} {label:<21} {closed:10,.0f} steps/s  ({1e6 / closed:6.2f} us/step)  "
                   f"ratio {closed / raw:.2f}")
 
 

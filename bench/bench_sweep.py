@@ -91,7 +91,7 @@ def main() -> None:
     for inner, persistent in cases:
         closed, open_ = steps / best_closed[inner, persistent], steps / best_open[inner, persistent]
         mjdata = "MjData per simulation" if persistent else "MjData per thread    "
-        default = "  (default)" if persistent == (inner == "fl") else ""
+        default = "  (default)" if not persistent else ""
         print(f"inner={inner:<3} {mjdata}  open-loop rollout {open_:10,.0f} sim-steps/s   closed-loop sweep "
               f"{closed:10,.0f} sim-steps/s   ratio {closed / open_:.2f}{default}")
 

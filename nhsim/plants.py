@@ -22,7 +22,7 @@ from controllers.base import OpenLoopPlanner, Planner, TorqueController
 from nhsim.edits import ModelEdits
 from nhsim.errors import SimulationError, check_warnings, warning_counts
 from nhsim.integrate import Prescribed, closed_loop, command_each
-from nhsim.rate_loop import NativeRateLoop, instance_of
+from nhsim.rate_loop import NativeGtB, NativePID, instance_of
 from nhsim.robots.base import Accessor, Robot, RobotState, Views
 
 __all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndHold", "FEEDBACK", "check_feedback"]
@@ -371,11 +371,13 @@ class MujocoPlant:
       nthread: Batch physics threads (0: one per CPU, at most B).
       persistent: Keep one MjData per simulation of a batch (None: only for a layer that reads the
         dynamics).
-      fast: Run a :class:`controllers.joint_pid.JointRatePID` inside MuJoCo's step
-        (:mod:`nhsim.rate_loop`), a planner period per call, where the native library is built and
-        the robot declares its channels as linear maps: the same arithmetic as the layer's
-        ``torque`` (tested bit for bit), on either backend. Otherwise, and with ``fast=False``,
-        the layer's ``torque`` runs in Python every step.
+      fast: Run the torque layer inside MuJoCo's step (:mod:`nhsim.rate_loop`), a planner period
+        per call, where the native library is built: a :class:`controllers.joint_pid.JointRatePID`
+        where the robot declares its channels as linear maps (the same arithmetic as the layer's
+        ``torque``, tested bit for bit), a :class:`controllers.linearizing.GtBLinearizing` with
+        every input driven where the robot also declares a planar embedding (tested against its
+        ``torque`` to rounding), on either backend. Otherwise, and with ``fast=False``, the
+        layer's ``torque`` runs in Python every step.
       feedback: What the planner reads: "truth" (the pose MuJoCo has) or "odometry" (dead reckoning
         of the wheel encoders with the robot's assumed parameters, from the true start, as a real
         robot does; :meth:`nhsim.robots.Robot.dead_reckon`). Samples record the belief as
@@ -410,7 +412,9 @@ class MujocoPlant:
         self.params = robot.params
         self.dt = float(self.model.opt.timestep)
         self.size, self.fast = batch, fast
-        needs = torque_layer.needs_dynamics
+        native = self._native_loop() if fast else None
+        # Inside the step the law reads the dynamics itself: the backend then steps plainly.
+        needs = torque_layer.needs_dynamics and native is None
         if backend == "single":
             self.backend = _Single(self.model, needs=needs)
         else:
@@ -424,27 +428,43 @@ class MujocoPlant:
                              f"(Accessor.encoders, Robot.dead_reckon)")
         self.hold = SampleAndHold()
         self._rate_cmd = None
-        self.native = self._native_loop() if fast else None
+        self.native = native(self.backend.plugin_state) if native is not None else None
         motors = [robot.model.actuator(n).id for n in robot.roles.motors]
         views = self.backend.views
         self._motors = (motors, views.field("actuator_force"), views.field("ctrl")) if motors else None
         wheels = [robot.model.geom(n).id for n in robot.roles.wheel_geoms]
         self._wheels = (wheels, views.field("geom_xpos")) if wheel_positions and wheels else None
 
-    def _native_loop(self) -> NativeRateLoop | None:
-        """The rate loop in MuJoCo's step, where layer, robot, integrator and model allow it."""
-        from controllers.joint_pid import JointRatePID
+    def _native_loop(self):
+        """The law inside MuJoCo's step, where layer, robot, integrator and model allow it: a
+        function of the backend's plugin states that arms nothing yet, or None.
 
-        access, model = self.access, self.model
-        if (not isinstance(self.torque_layer, JointRatePID) or instance_of(model) is None
-                or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4  # would re-evaluate it per stage
-                or type(access).after_step is not Accessor.after_step):
+        The robot's maps are structural (ids and constants of the model), read from an accessor on
+        one MjData of the base model, before the backend is chosen: a backend for a layer inside
+        the step needs no dynamics stages of its own."""
+        from controllers.joint_pid import JointRatePID
+        from controllers.linearizing import GtBLinearizing
+
+        layer, model = self.torque_layer, self.model
+        pid = isinstance(layer, JointRatePID)
+        gtb = isinstance(layer, GtBLinearizing) and NativeGtB.supports(layer)
+        if (not (pid or gtb) or instance_of(model) is None
+                or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4):  # would re-evaluate it per stage
             return None
-        io = access.linear_io()
+        probe = self.robot.attach(Views(mujoco.MjData(model), batch=False, model=model))
+        if type(probe).after_step is not Accessor.after_step:
+            return None
+        io = probe.linear_io()
         if io is None or not io.fits() or len(io.scale) != self.robot.channels:
             return None
-        return NativeRateLoop(model=model, plugin_state=self.backend.plugin_state, io=io,
-                              count_limit=self.robot.torque_limit * (1 - 1e-9))
+        common = dict(model=model, io=io, count_limit=self.robot.torque_limit * (1 - 1e-9))
+        if pid:
+            return lambda plugin_state: NativePID(plugin_state=plugin_state, **common)
+        embedding = probe.planar_embedding()
+        # mj_rne in the plugin leaves out the tendon armature's bias, which qfrc_bias adds.
+        if embedding is None or not embedding.fits() or np.any(model.tendon_armature != 0):
+            return None
+        return lambda plugin_state: NativeGtB(embedding=embedding, plugin_state=plugin_state, **common)
 
     @property
     def failures(self) -> list[str | None]:
@@ -535,9 +555,12 @@ class MujocoPlant:
     def _steps_native(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
         """The period in one call into MuJoCo, the rate loop inside its step (:mod:`nhsim.rate_loop`)."""
         layer, native = self.torque_layer, self.native
-        # The layer's targets of the held command: the samples' joint_rate_cmd where they are the robot's.
-        cached = layer.targets == self.robot.joint_rate_cmd and self._rate_cmd is not None
-        native.period(self._rate_cmd if cached else layer.targets(self.hold.u_cmd))
+        if isinstance(native, NativeGtB):
+            native.period(self.hold.u_cmd, self.hold.u_rate, self.theta)
+        else:
+            # The layer's targets of the held command: the samples' joint_rate_cmd where they are the robot's.
+            cached = layer.targets == self.robot.joint_rate_cmd and self._rate_cmd is not None
+            native.period(self._rate_cmd if cached else layer.targets(self.hold.u_cmd))
         self.backend.step(nsteps)
         self.tau, peak, saturated = native.results(layer)
         # The plugin wrote ctrl inside MuJoCo's step; a batch's ctrl array holds what Python last

@@ -57,20 +57,26 @@ def test_rows_are_bit_identical_to_mujoco_plant(inner):
     """Each row of a batch with its own friction, mass and damping equals a MujocoPlant run on
     a model compiled with those values, in every recorded array, to the last bit: the batch's
     stage-VEL steps are mj_step1/mj_step2, and the state and dynamics are built with the same
-    floating-point operations in the same order. The reference is MujocoPlant's batched path
-    (fast=False) and, for B = 1, its fast path (the scalar PID kernel; the linearizing layer
-    has no other path): both are bit-identical."""
+    floating-point operations in the same order. The reference is the single run with the layer
+    inside MuJoCo's step (the batch's path too) and with the layer in Python (fast=False): for the
+    PID both are bit-identical; the G^T B law in C sums its matrix products in another order than
+    numpy, so its Python reference agrees to 1e-9 (m, rad, N m) over the 1.5 s."""
     vals = values(tf=2.0, settle=0.3, inner=inner, start=(0.3, -0.2, 2.5))
     plant, batch = batch_run(vals, duration=1.5, friction=FRICTION, mass=MASS, damping=DAMPING)
     assert plant.failures == [None] * 4
-    paths = [False, True]
+    assert plant.native is not None
     for i, (mu, m, c) in enumerate(zip(FRICTION, MASS, DAMPING)):
-        for fast in paths:
+        for fast in (True, False):
             ref = single_run(vals, duration=1.5, fast=fast, friction=mu, mass=m, damping=c)
             np.testing.assert_array_equal(batch["t"], ref["t"])
             for key in ref:
-                if key != "t":
+                if key == "t":
+                    continue
+                if fast or inner == "pid":
                     np.testing.assert_array_equal(batch[key][:, i], ref[key][:, 0], err_msg=f"{key}, robot {i}, fast={fast}")
+                else:
+                    np.testing.assert_allclose(batch[key][:, i], ref[key][:, 0], rtol=0, atol=1e-9,
+                                               err_msg=f"{key}, robot {i}, fast={fast}")
     # The parameters matter: the four rows went four different ways.
     finals = batch["q"][-1, :, :2]
     assert min(np.linalg.norm(finals[i] - finals[j]) for i in range(4) for j in range(i)) > 1e-3

@@ -1,5 +1,7 @@
 """The rate loop inside MuJoCo's step (nhsim.rate_loop, nhsim/_native/rate_loop.c) against its plain
-reference, JointRatePID.torque in Python: the same torques, integrals and whole runs, bit for bit.
+references in Python: JointRatePID.torque (the same torques, integrals and whole runs, bit for bit)
+and GtBLinearizing.torque (the same torques and whole runs to rounding: the C law sums its matrix
+products in another order than numpy).
 
 CI builds the library (``pip install`` compiles it); a machine where it is missing fails here rather
 than silently running the slower Python law.
@@ -14,6 +16,7 @@ import pytest
 import nhsim
 import nhsim.plants
 from controllers.joint_pid import JointRatePID
+from controllers.linearizing import GtBLinearizing
 from nhsim import rate_loop
 from nhsim.edits import ModelEdits
 from nhsim.loop import simulate
@@ -63,7 +66,7 @@ def test_torques_and_integral_equal_the_python_law_on_random_states(name):
         layer.reset(1), python.reset(1)
         integral = rng.normal(0.0, 0.5, (1, k)) * (1 + 20 * (rng.random((1, k)) < 0.33))
         layer.integral[:], python.integral[:] = integral, integral
-        native = rate_loop.NativeRateLoop(model=model, plugin_state=data.plugin_state, io=access.linear_io(),
+        native = rate_loop.NativePID(model=model, plugin_state=data.plugin_state, io=access.linear_io(),
                                           count_limit=robot.torque_limit * (1 - 1e-9))
         native.arm(layer)
         target = rng.normal(0.0, 20.0, (1, k))
@@ -162,11 +165,93 @@ def test_an_unarmed_instance_changes_nothing():
 
 def test_python_law_runs_where_the_plugin_cannot():
     """The hopper (RK4 would re-evaluate the law at each of its stages, and its accessor integrates a
-    prediction after every step) and the linearizing layer keep the Python law."""
+    prediction after every step) keeps the Python law, and so does a linearizing layer that drives
+    only some inputs (the car's, whose steering a servo realizes) or whose robot declares no planar
+    embedding (the disk)."""
     hopper = make_robot("hopper")
     pid = JointRatePID(targets=hopper.joint_rate_cmd, channels=hopper.channels, torque_limit=hopper.torque_limit)
     assert MujocoPlant(hopper, pid).native is None
+    for name, scenario in (("car", "car-sinusoid"), ("disk", "disk-sinusoid")):
+        robot = make_robot(name)
+        sc = get_scenario(scenario)
+        fl = robot.make_layer(resolve(sc.all_params, {"inner": "fl"}, scenario=sc.name))
+        assert isinstance(fl, GtBLinearizing)
+        assert MujocoPlant(robot, fl).native is None, name
     ddr = make_robot("ddr")
     sc = get_scenario("ddr-flatness")
     fl = make_torque_layer(resolve(sc.all_params, {"inner": "fl"}, scenario=sc.name), ddr)
-    assert MujocoPlant(ddr, fl).native is None
+    assert isinstance(MujocoPlant(ddr, fl).native, rate_loop.NativeGtB)
+    assert MujocoPlant(ddr, fl, fast=False).native is None
+
+
+def _tilted(access, rng):
+    """A random pose, the free body tilted up to 0.1 rad about a random horizontal axis."""
+    access.place(np.array([[rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-np.pi, np.pi)]]))
+    quat = access.root_qpos[0, 3:7].copy()
+    axis = np.array([*rng.normal(size=2), 0.0])
+    tilt = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(tilt, axis / np.linalg.norm(axis), rng.uniform(0, 0.1))
+    mujoco.mju_mulQuat(access.root_qpos[0, 3:7], tilt, quat)
+
+
+@pytest.mark.parametrize("name", ["ddr", "tendon", "skid"])
+def test_gtb_torques_equal_the_python_law_on_random_states(name):
+    """Random tilted poses, velocities of every joint, commands, their rates and gains, the period's
+    start heading up to three turns away from the pose's, and a third of the trials with a limit
+    under the law's torque: the ctrl the plugin writes at mj_forward equals GtBLinearizing.torque's
+    through the accessor's apply to 1e-10 of the largest torque (or 1e-10 N m)."""
+    robot = make_robot(name)
+    model, dt = robot.model, robot.model.opt.timestep
+    rng = np.random.default_rng(11)
+    clipped = 0
+    for trial in range(40):
+        data, ref = mujoco.MjData(model), mujoco.MjData(model)
+        access, ref_access = (robot.attach(Views(d, batch=False, model=model)) for d in (data, ref))
+        _tilted(ref_access, rng)
+        ref.qvel[:] = rng.normal(0.0, 2.0, model.nv)
+        data.qpos[:], data.qvel[:] = ref.qpos, ref.qvel
+        mujoco.mj_forward(model, ref)
+        theta = np.array([float(ref_access.read(np.zeros(1))[0][0, 2]) + 2 * np.pi * rng.integers(-3, 4)
+                          + rng.uniform(-0.5, 0.5)])
+        q, u = ref_access.read(theta)
+        u_cmd, u_rate = rng.normal(0.0, 1.0, (1, 2)), rng.normal(0.0, 3.0, (1, 2))
+        gain = rng.uniform(5.0, 40.0, 2)
+        free = GtBLinearizing(torque_limit=1e6, gain=gain)
+        state = RobotState(t=0.0, q=q, u=u, joint_rate=ref_access.joint_rate(), dynamics=ref_access.dynamics(q, u))
+        raw = free.torque(state, u_cmd, u_rate, dt)
+        limit = 0.5 * np.max(np.abs(raw)) if trial % 3 == 0 else 1e6
+        python = GtBLinearizing(torque_limit=limit, gain=gain)
+        tau = python.torque(state, u_cmd, u_rate, dt)
+        clipped += bool(np.any(np.abs(tau) < np.abs(raw)))
+        ref_access.apply(tau)
+        native = rate_loop.NativeGtB(model=model, plugin_state=data.plugin_state, io=access.linear_io(),
+                                     embedding=access.planar_embedding(), count_limit=np.full(2, limit))
+        native.arm(python)
+        native.period(u_cmd, u_rate, theta)
+        mujoco.mj_forward(model, data)
+        scale = max(1.0, float(np.max(np.abs(raw))))
+        np.testing.assert_allclose(data.ctrl, ref.ctrl, rtol=0, atol=1e-10 * scale, err_msg=f"trial {trial}")
+    assert clipped >= 10
+
+
+@pytest.mark.parametrize("robot_name,given", [
+    ("ddr", {"tf": 1.0}),                          # the book's timing, saturated
+    ("ddr", {"tf": 3.0, "timing": "smooth"}),
+    ("tendon", {"tf": 3.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0)}),
+    ("skid", {"tf": 3.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0)}),
+])
+def test_gtb_whole_runs_agree_with_the_python_law(robot_name, given):
+    """Whole flatness runs with G^T B in the step and in Python. While the robot drives (the first
+    1.2 s) every recorded array agrees within 1e-10 (m, rad, m/s, N m): rounding. As it comes to
+    rest the wheels' contacts go from slipping to sticking, which amplifies that rounding (measured:
+    2e-11 m on nhsim's DDR; on the skid-steer 1e-7 m, 6e-6 N m, and 2e-4 rad/s of its wheels'
+    55 rad/s): within 1e-6 m, and 1e-4 (rad/s, N m) plus 1e-5 of the value, to the end."""
+    native, python = run_pair("ddr-flatness", robot_name, inner="fl", **given)
+    driving = native["t"] <= 1.2
+    for key in python:
+        np.testing.assert_allclose(native[key][driving], python[key][driving], rtol=0, atol=1e-10, err_msg=key)
+        if key == "q":
+            np.testing.assert_allclose(native[key], python[key], rtol=0, atol=1e-6, err_msg=key)
+        else:
+            np.testing.assert_allclose(native[key], python[key], rtol=1e-5, atol=1e-4, err_msg=key)
+    assert np.ptp(native["q"][:, 0, 0]) > 0.05

@@ -19,7 +19,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from nhsim.rate_loop import LinearIO
+from nhsim.rate_loop import LinearIO, PlanarEmbedding
 
 __all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views"]
 
@@ -207,6 +207,12 @@ class Accessor(abc.ABC):
         """The torque channels as fixed linear maps (joint rates from qvel, ctrl from the efforts),
         operation for operation those of :meth:`joint_rate` and :meth:`apply`, for the rate loop
         inside MuJoCo's step (:mod:`nhsim.rate_loop`); None where they are not."""
+        return None
+
+    def planar_embedding(self) -> PlanarEmbedding | None:
+        """The embedding G of :meth:`dynamics` as data, for the G^T B layer inside MuJoCo's step
+        (:mod:`nhsim.rate_loop`), where the inputs are a free body's (v, omega) and the joints' rates
+        fixed combinations of them; None otherwise."""
         return None
 
     @abc.abstractmethod

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from nhsim import kinematics as kin
-from nhsim.rate_loop import LinearIO
+from nhsim.rate_loop import LinearIO, PlanarEmbedding
 from nhsim.inertia import body_inertia, quat_to_mat
 from nhsim.kinematics import to_chained
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
@@ -578,6 +578,23 @@ class _DDRAccessor(Accessor):
         m = self.ctrl_map
         outputs = tuple((i, c, float(m[j, c])) for j, i in enumerate(ids) for c in (0, 1))
         return LinearIO(terms=terms, scale=tuple(float(s) for s in self.sign), outputs=outputs)
+
+    def planar_embedding(self) -> PlanarEmbedding:
+        """:meth:`dynamics`'s G as data: the axle midpoint's (v, omega) on the free body, the wheels'
+        rows and the channels' moment arms as :class:`MomentArms` or :class:`_MappedMoments` take them."""
+        model, lay, p = self.robot.model, self.robot.layout, self.robot.params
+        rows = tuple((dof, float(sign / p.r), float(sign * lr * p.b / p.r)) if not self.simple
+                     else (dof, 1.0 / p.r, lr * p.b / p.r)
+                     for dof, sign, lr in zip(self.rate_dofs, self.sign, (1.0, -1.0)))
+        ids = [int(i) for i in self.motor_ids]
+        if self.simple:
+            moments = tuple((i, c, 1.0) for c, i in enumerate(ids))
+        else:
+            gain = model.actuator_gainprm[ids, 0]
+            moments = tuple((i, c, float(gain[j] * self.ctrl_map[j, c])) for j, i in enumerate(ids) for c in (0, 1))
+        return PlanarEmbedding(qposadr=lay.free_qposadr, dofadr=lay.free_dofadr, body=int(model.body(lay.free_body).id),
+                               offset=tuple(float(x) for x in lay.axle_offset),
+                               forward=tuple(float(x) for x in lay.forward), rows=rows, moments=moments)
 
     def encoders(self) -> np.ndarray:
         """The wheel angles [right, left] (rad), forward positive."""
