@@ -11,10 +11,10 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from controllers.base import Planner
 
+from nhsim import dop853
 from nhsim.errors import SimulationError
 
 __all__ = ["DenseIntegrator", "BatchIntegrator", "Prescribed", "closed_loop", "command_each"]
@@ -62,11 +62,10 @@ class DenseIntegrator:
         t0 = 0.0 if self._chunk is None else self._chunk.t_max
         later = [b for b in self.breakpoints if b > t0 + 1e-12]
         t_end = min([t0 + self.horizon] + later)
-        sol = solve_ivp(self.rhs, (t0, t_end), self._end, method="DOP853", rtol=self.rtol, atol=self.atol,
-                        dense_output=True)
-        if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
-            raise SimulationError(f"{self.label} diverged at t={sol.t[-1]:.4f} s: {sol.message}")
-        self._chunk, self._end = sol.sol, sol.y[:, -1]
+        sol = dop853.solve(self.rhs, t0, t_end, self._end, rtol=self.rtol, atol=self.atol)
+        if not sol.success or not np.all(np.isfinite(sol.y_end)):
+            raise SimulationError(f"{self.label} diverged at t={sol.t_max:.4f} s: {sol.message}")
+        self._chunk, self._end = sol, sol.y_end
 
 
 
