@@ -255,3 +255,27 @@ def test_gtb_whole_runs_agree_with_the_python_law(robot_name, given):
         else:
             np.testing.assert_allclose(native[key], python[key], rtol=1e-5, atol=1e-4, err_msg=key)
     assert np.ptp(native["q"][:, 0, 0]) > 0.05
+
+
+@pytest.mark.parametrize("options", [
+    dict(motor="dc", com_offset=0.05),
+    dict(floor=["slope=5,90", "patch=0.4,-1,0.8,1,0.3"], wheel_radius_error=(0.01, -0.01)),
+    dict(feedback="odometry", encoder_noise=1e-3, seed=4, mass=12.0, damping=0.05),
+])
+def test_gtb_in_the_step_under_the_drift_sources_agrees_with_the_python_law(options):
+    """nhsim.run's G^T B with each drift source (DC motors, a centre-of-mass offset, a slope, an
+    ice patch, mismatched wheels, odometry with noise, another mass and damping) inside MuJoCo's
+    step and in Python: the final pose within 1e-6 m and the drift within 1e-6 m."""
+    runs = []
+    for native in (True, False):
+        original = nhsim.plants.instance_of
+        if not native:
+            nhsim.plants.instance_of = lambda model: None
+        try:
+            runs.append(nhsim.run("ddr-flatness", inner="fl", tf=2.0, timing="smooth", duration=2.5, **options))
+        finally:
+            nhsim.plants.instance_of = original
+    fast, python = runs
+    np.testing.assert_allclose(fast.trajectory["pose"][-1], python.trajectory["pose"][-1], rtol=0, atol=1e-6)
+    assert abs(fast.metrics["drift_final_m"] - python.metrics["drift_final_m"]) < 1e-6
+    assert fast.metrics["drift_final_m"] > 1e-4  # the sources moved it off the ideal path
