@@ -21,7 +21,7 @@ import numpy as np
 
 from nhsim.rate_loop import LinearIO, PlanarEmbedding
 
-__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views"]
+__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "DenseMass", "MomentArms"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -426,3 +426,49 @@ class Robot(abc.ABC):
             raise ValueError(f"{self.name} start configurations are (B, {self.n}) finite numbers, "
                              f"got shape {start.shape}")
         return start
+
+
+class DenseMass:
+    """M (B, nv, nv) from MuJoCo's CSR lower triangle ``M`` (B, nM), mirrored as ``mj_fullM`` fills
+    it: copies of MuJoCo's values, so the same bits on every backend."""
+
+    def __init__(self, model: mujoco.MjModel, batch: int):
+        nv, nnz = model.nv, model.nM
+        adr = np.concatenate([model.M_rowadr[i] + np.arange(model.M_rownnz[i]) for i in range(nv)])
+        rows, cols = np.repeat(np.arange(nv), model.M_rownnz), np.asarray(model.M_colind)[adr]
+        # For each dense entry of M, its CSR entry (lower triangle, and mirrored for the upper
+        # one), or a trailing zero where M is structurally zero.
+        self.gather = np.full(nv * nv, nnz)
+        self.gather[rows * nv + cols] = adr
+        self.gather[cols * nv + rows] = adr
+        self.csr = np.zeros((batch, nnz + 1))
+        self.shape = (batch, nv, nv)
+
+    def __call__(self, M_csr: np.ndarray) -> np.ndarray:
+        self.csr[:, :-1] = M_csr
+        return self.csr.take(self.gather, axis=1).reshape(self.shape)
+
+
+class MomentArms:
+    """The dense (B, nv, k) moment arms of k actuators that each act on one degree of freedom."""
+
+    def __init__(self, model: mujoco.MjModel, views: Views, actuators: tuple[str, ...], batch: int):
+        self.ids = np.array([model.actuator(n).id for n in actuators])
+        for name in actuators:
+            if model.actuator(name).trntype[0] != mujoco.mjtTrn.mjTRN_JOINT:
+                raise ValueError(f"actuator {name!r} must drive its joint directly (joint transmission)")
+        self.dofs = np.array([model.jnt_dofadr[model.actuator(n).trnid[0]] for n in actuators])
+        self.values, rowadr = views.field("actuator_moment"), views.field("moment_rowadr")
+        rownnz, colind = views.field("moment_rownnz"), views.field("moment_colind")
+        if np.any(rownnz[:, self.ids] != 1):
+            raise ValueError("each motor must act on exactly one degree of freedom")
+        rows = np.arange(batch)[:, None]
+        if np.any(colind[rows, rowadr[:, self.ids]] != self.dofs):
+            raise ValueError("the motors' moment arms are not on their joints")
+        self.adr = rowadr[:, self.ids].astype(int)  # (B, k); fixed by the model's structure
+        self.rows, self.cols = rows, np.arange(len(actuators))[None, :]
+        self.out = np.zeros((batch, model.nv, len(actuators)))
+
+    def __call__(self) -> np.ndarray:
+        self.out[self.rows, self.dofs, self.cols] = self.values[self.rows, self.adr]
+        return self.out

@@ -25,7 +25,8 @@ from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
 from nhsim.robots.ddr import DDRParams
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
-from nhsim.robots.ddr import DenseMass, place_planar, planar_pose
+from nhsim.robots.base import DenseMass
+from nhsim.robots.planar import place_planar, planar_pose
 
 __all__ = ["Car", "CarParams", "car_params", "car_metrics", "car_trajectory", "plot_car_run", "car_named"]
 

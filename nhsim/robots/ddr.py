@@ -19,10 +19,11 @@ from nhsim import kinematics as kin
 from nhsim.rate_loop import LinearIO, PlanarEmbedding
 from nhsim.inertia import body_inertia, quat_to_mat
 from nhsim.kinematics import to_chained
-from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
+from nhsim.robots.base import Accessor, DenseMass, Dynamics, MomentArms, Robot, Roles, Views
+from nhsim.robots.planar import place_planar, planar_pose, remainder_2pi
 
 __all__ = ["DifferentialDrive", "DDRLayout", "DDRParams", "ddr_params", "ddr_model_values", "ddr_named",
-           "ddr_trajectory", "remainder_2pi"]
+           "ddr_trajectory"]
 
 # Element names of the DDR model (models/ddr/ddr.xml).
 CHASSIS = "chassis"
@@ -121,109 +122,6 @@ def ddr_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray],
     if chained:
         trajectory["z"], trajectory["z_ideal"] = to_chained(one["pose"]), to_chained(one_ideal["pose"])
     return trajectory
-
-
-def remainder_2pi(x: np.ndarray) -> np.ndarray:
-    """IEEE ``math.remainder(x, 2 pi)`` elementwise, exactly.
-
-    fmod is exact, and moving its result by one period into [-pi, pi] is exact too (Sterbenz:
-    pi < |r| < 2 pi); only an exact tie |r| = pi needs the quotient's parity, left to math.
-    """
-    period = 2.0 * math.pi
-    r = np.fmod(x, period)
-    r = np.where(np.abs(r) > math.pi, r - np.copysign(period, r), r)
-    for i in np.flatnonzero(np.abs(r) == math.pi):
-        r[i] = math.remainder(float(x[i]), period)
-    return r
-
-
-def planar_pose(root_qpos: np.ndarray, root_qvel: np.ndarray, theta_prev: np.ndarray):
-    """(B, 3) [x, y, theta], (B,) heading speed v, (B,) yaw rate, from a free joint's (B, 7) qpos and
-    (B, 6) qvel; theta unwrapped next to ``theta_prev``.
-
-    Elementwise numpy +, -, * and cos/sin round as Python floats and ``math`` do; numpy's arctan2
-    does not (it differs from libm in the last bit for about 1 % of inputs), so the yaw uses
-    ``math.atan2`` element by element.
-    """
-    if len(root_qpos) == 1:
-        return _planar_pose_one(root_qpos, root_qvel, theta_prev)
-    x, y, _, w, qx, qy, qz = root_qpos.T.copy()
-    vx, vy, _, ax, ay, az = root_qvel.T.copy()
-    yaw = np.fromiter(map(math.atan2, (2.0 * (w * qz + qx * qy)).tolist(),
-                          (1.0 - 2.0 * (qy * qy + qz * qz)).tolist()), float, len(x))
-    theta = theta_prev + remainder_2pi(yaw - theta_prev)
-    pose = np.empty((len(x), 3))
-    pose[:, 0], pose[:, 1], pose[:, 2] = x, y, theta
-    v = np.cos(theta) * vx + np.sin(theta) * vy
-    # World z-component of the body-frame angular velocity: third row of R(q).
-    yaw_rate = 2.0 * (qx * qz - w * qy) * ax + 2.0 * (qy * qz + w * qx) * ay + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
-    return pose, v, yaw_rate
-
-
-def _planar_pose_one(root_qpos: np.ndarray, root_qvel: np.ndarray, theta_prev: np.ndarray):
-    """:func:`planar_pose` for one robot in Python floats: the same operations, the same bits
-    (tests hold a batch row equal to the single run), a tenth of the time."""
-    x, y, _, w, qx, qy, qz = root_qpos[0].tolist()
-    vx, vy, _, ax, ay, az = root_qvel[0].tolist()
-    prev = float(theta_prev[0])
-    yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    theta = prev + math.remainder(yaw - prev, 2.0 * math.pi)
-    v = math.cos(theta) * vx + math.sin(theta) * vy
-    yaw_rate = 2.0 * (qx * qz - w * qy) * ax + 2.0 * (qy * qz + w * qx) * ay + (1.0 - 2.0 * (qx * qx + qy * qy)) * az
-    return np.array([[x, y, theta]]), np.array([v]), np.array([yaw_rate])
-
-
-def place_planar(root_qpos: np.ndarray, q: np.ndarray) -> None:
-    """Puts free joints (B, 7) at planar poses (B, >=3), keeping their height; level, turned by theta."""
-    th = q[:, 2]
-    zero = np.zeros(len(q))
-    root_qpos[:] = np.stack([q[:, 0], q[:, 1], root_qpos[:, 2].copy(), np.cos(th / 2), zero, zero, np.sin(th / 2)], 1)
-
-
-class DenseMass:
-    """M (B, nv, nv) from MuJoCo's CSR lower triangle ``M`` (B, nM), mirrored as ``mj_fullM`` fills
-    it: copies of MuJoCo's values, so the same bits on every backend."""
-
-    def __init__(self, model: mujoco.MjModel, batch: int):
-        nv, nnz = model.nv, model.nM
-        adr = np.concatenate([model.M_rowadr[i] + np.arange(model.M_rownnz[i]) for i in range(nv)])
-        rows, cols = np.repeat(np.arange(nv), model.M_rownnz), np.asarray(model.M_colind)[adr]
-        # For each dense entry of M, its CSR entry (lower triangle, and mirrored for the upper
-        # one), or a trailing zero where M is structurally zero.
-        self.gather = np.full(nv * nv, nnz)
-        self.gather[rows * nv + cols] = adr
-        self.gather[cols * nv + rows] = adr
-        self.csr = np.zeros((batch, nnz + 1))
-        self.shape = (batch, nv, nv)
-
-    def __call__(self, M_csr: np.ndarray) -> np.ndarray:
-        self.csr[:, :-1] = M_csr
-        return self.csr.take(self.gather, axis=1).reshape(self.shape)
-
-
-class MomentArms:
-    """The dense (B, nv, k) moment arms of k actuators that each act on one degree of freedom."""
-
-    def __init__(self, model: mujoco.MjModel, views: Views, actuators: tuple[str, ...], batch: int):
-        self.ids = np.array([model.actuator(n).id for n in actuators])
-        for name in actuators:
-            if model.actuator(name).trntype[0] != mujoco.mjtTrn.mjTRN_JOINT:
-                raise ValueError(f"actuator {name!r} must drive its joint directly (joint transmission)")
-        self.dofs = np.array([model.jnt_dofadr[model.actuator(n).trnid[0]] for n in actuators])
-        self.values, rowadr = views.field("actuator_moment"), views.field("moment_rowadr")
-        rownnz, colind = views.field("moment_rownnz"), views.field("moment_colind")
-        if np.any(rownnz[:, self.ids] != 1):
-            raise ValueError("each motor must act on exactly one degree of freedom")
-        rows = np.arange(batch)[:, None]
-        if np.any(colind[rows, rowadr[:, self.ids]] != self.dofs):
-            raise ValueError("the motors' moment arms are not on their joints")
-        self.adr = rowadr[:, self.ids].astype(int)  # (B, k); fixed by the model's structure
-        self.rows, self.cols = rows, np.arange(len(actuators))[None, :]
-        self.out = np.zeros((batch, model.nv, len(actuators)))
-
-    def __call__(self) -> np.ndarray:
-        self.out[self.rows, self.dofs, self.cols] = self.values[self.rows, self.adr]
-        return self.out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -23,7 +23,7 @@ from nhsim.metrics import GRAVITY, rms
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
-from nhsim.robots.ddr import DenseMass, MomentArms
+from nhsim.robots.base import DenseMass, MomentArms
 
 __all__ = ["Disk", "DiskParams", "disk_params", "disk_metrics", "disk_trajectory", "plot_disk", "start_configuration"]
 

@@ -29,7 +29,7 @@ from nhsim import kinematics_hopper as kh
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
 from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
-from nhsim.robots.ddr import DenseMass, MomentArms
+from nhsim.robots.base import DenseMass, MomentArms
 
 __all__ = ["Hopper", "HopperParams", "hopper_params", "step_rotation", "leg_momentum", "row_dot", "make_hopper_layer", "gait_from", "hopper_metrics", "plot_hopper"]
 
