@@ -128,6 +128,15 @@ def own_robot(args):
 
 
 def _cmd_run(args) -> int:
+    from nhsim.plot_worker import PlotWorker
+
+    # First thing: the child imports the figure code on the other core while this process
+    # imports MuJoCo and simulates (nhsim.plot_worker).
+    with PlotWorker() as plots:
+        return _run(args, plots)
+
+
+def _run(args, plots) -> int:
     import nhsim
     from nhsim.results import check_run_folder
     from nhsim.scenarios import get_scenario
@@ -146,7 +155,7 @@ def _cmd_run(args) -> int:
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
                        damping=args.damping, com_offset=args.com_offset, duration=args.duration,
                        progress=args.progress, **drift_options(args), **params)
-    result.save(out, video=video is not None, **(video or {}))
+    result.save(out, video=video is not None, draw_plot=plots.draw, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
           f"drift {m['drift_final_m']:.4g} m (max {m['drift_max_m']:.4g} m), "

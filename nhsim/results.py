@@ -298,7 +298,8 @@ class RunResult:
     trajectory: dict[str, np.ndarray]
     plotter: Callable[["RunResult", Any], None] | None = None
 
-    def save(self, out: str | os.PathLike, *, plot: bool = True, video: bool = False, **video_options: Any) -> Path:
+    def save(self, out: str | os.PathLike, *, plot: bool = True, video: bool = False,
+             draw_plot: Callable[[dict, Any, Path, Path], bool] | None = None, **video_options: Any) -> Path:
         """Writes the run folder ``out`` whole: trajectory.npz, plot.png, video.mp4 (if ``video``), metrics.json.
 
         The files are written into a fresh hidden folder beside ``out`` and swapped in for the
@@ -310,6 +311,9 @@ class RunResult:
           out: The run folder (created if missing; replaced whole if it holds a run).
           plot: Write plot.png.
           video: Write video.mp4; the offscreen backend is checked before any file is written.
+          draw_plot: Draws plot.png elsewhere (:meth:`nhsim.plot_worker.PlotWorker.draw`):
+            (metrics, plotter, trajectory.npz path, plot.png path) -> True once it wrote the file;
+            where it returns False, or is None, plot.png is drawn here.
           **video_options: Passed to :func:`nhsim.video.write_video` (width, height, fps, speed,
             camera, workers, progress).
 
@@ -342,10 +346,12 @@ class RunResult:
                 files["trajectory.npz"] = _describe(new / "trajectory.npz")
                 if plot:
                     plotter = self.plotter
-                    if plotter is None:
-                        from nhsim.plot import plot_run as plotter
+                    if draw_plot is None or not draw_plot(self.metrics, plotter, new / "trajectory.npz",
+                                                          new / "plot.png"):
+                        if plotter is None:
+                            from nhsim.plot import plot_run as plotter
 
-                    _write_file(new / "plot.png", lambda f: plotter(self, f))
+                        _write_file(new / "plot.png", lambda f: plotter(self, f))
                     files["plot.png"] = _describe(new / "plot.png")
                 if video:
                     from nhsim.video import write_video
