@@ -33,7 +33,7 @@ import numpy as np
 from nhsim.floors import Floor, Patch, apply_floor
 from nhsim.models import load_spec
 
-__all__ = ["CAMERAS", "COLORS", "FramePlan", "FrameRenderer", "font_scale", "frame_times", "plan_frames",
+__all__ = ["CAMERAS", "COLORS", "FramePlan", "FrameRenderer", "font_scale", "frame_times", "plan_frames", "readout",
            "simplify_path"]
 
 CAMERAS = ("follow", "overhead")
@@ -107,6 +107,9 @@ class FramePlan:
       plant: The run's plant ("mujoco" or "ideal"), named in the legend.
       angles: (K, 2) in the side view, the body angle theta of the run and the constraint's
         prediction of it along the shape path taken (rad); None on the floor.
+      patches: The floor's friction patches [x0, y0, x1, y1, mu], drawn as mats.
+      wheel_friction: (K, wheels) the friction under each wheel at each frame (the last sample at
+        or before it), where the run recorded it (a floor with patches); else None.
     """
 
     robot: str
@@ -130,6 +133,7 @@ class FramePlan:
     plant: str
     angles: np.ndarray | None = None
     patches: tuple = ()  # the floor's friction patches [x0, y0, x1, y1, mu], drawn as mats
+    wheel_friction: np.ndarray | None = None  # (K, wheels) the friction under each wheel, or None
 
     @property
     def num_frames(self) -> int:
@@ -343,7 +347,35 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
         qpos_ideal=_interpolate(t, np.asarray(T["qpos_ideal"], dtype=float), times),
         drift=np.hypot(*(position - position_ideal).T), ideal_path=ideal_path, reference_path=reference_path,
         trail=trail, trail_count=trail_count, position=position, goal=goal, ribbon=ribbon, view=view,
-        title=title, plant=str(m["plant"]), patches=tuple(tuple(p) for p in m.get("floor_patches") or ()))
+        title=title, plant=str(m["plant"]), patches=tuple(tuple(p) for p in m.get("floor_patches") or ()),
+        wheel_friction=_held(t, T.get("wheel_friction"), times))
+
+
+def _held(t: np.ndarray, samples: np.ndarray | None, times: np.ndarray) -> np.ndarray | None:
+    """(K, ...) the last of the (N, ...) samples at or before each frame time; None for None."""
+    if samples is None:
+        return None
+    return np.asarray(samples)[np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 1)]
+
+
+def readout(plan: FramePlan, k: int) -> tuple[str, str]:
+    """The top-left overlay's (names, values) at frame k, one line each: time, friction and drift
+    on the floor (the friction under the wheels where the floor has patches: one value, or the
+    lowest and highest under any wheel); in flight, time and the body angle theta against the
+    constraint's prediction."""
+    p = plan
+    if p.angles is not None:
+        theta, predicted = p.angles[k]
+        return ("time\ntheta\npredicted\ndifference",
+                f"{p.t[k]:.2f} s\n{theta:.4f} rad\n{predicted:.4f} rad\n{theta - predicted:.1e} rad")
+    drift = p.drift[k]
+    drift_text = f"{1e3 * drift:.1f} mm" if drift < 1.0 else f"{drift:.3f} m"
+    if p.wheel_friction is not None:
+        low, high = float(np.min(p.wheel_friction[k])), float(np.max(p.wheel_friction[k]))
+        friction = f"{low:.2f}" if low == high else f"{low:.2f} - {high:.2f}"
+    else:
+        friction = f"{p.friction:.2f}"
+    return "time\nfriction\ndrift", f"{p.t[k]:.2f} s\n{friction}\n{drift_text}"
 
 
 def _rgba(key: str, alpha: float = 1.0) -> np.ndarray:
@@ -540,21 +572,9 @@ class FrameRenderer:
             self._add(scene, mujoco.mjtGeom.mjGEOM_BOX, size, pos, mat, _rgba("driven"))
         self._add_ghost(scene, k)
 
-    def _readout(self, k: int) -> tuple[str, str]:
-        """The top-left overlay's (names, values), one line each: time, friction and drift on the
-        floor; in flight, time and the body angle theta against the constraint's prediction."""
-        p = self.plan
-        if p.angles is not None:
-            theta, predicted = p.angles[k]
-            return ("time\ntheta\npredicted\ndifference",
-                    f"{p.t[k]:.2f} s\n{theta:.4f} rad\n{predicted:.4f} rad\n{theta - predicted:.1e} rad")
-        drift = p.drift[k]
-        drift_text = f"{1e3 * drift:.1f} mm" if drift < 1.0 else f"{drift:.3f} m"
-        return "time\nfriction\ndrift", f"{p.t[k]:.2f} s\n{p.friction:.2f}\n{drift_text}"
-
     def _overlay(self, k: int, rect: mujoco.MjrRect, con: mujoco.MjrContext) -> None:
         p = self.plan
-        mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, rect, *self._readout(k), con)
+        mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, rect, *readout(p, k), con)
         if rect.width >= TITLE_MIN_WIDTH:
             mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPRIGHT, rect, p.title, "", con)
         self._legend(rect, con)

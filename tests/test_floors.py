@@ -84,3 +84,23 @@ def test_bad_floor_is_one_line_and_writes_nothing(tmp_path, args, message):
 
 def test_the_hopper_has_no_floor(tmp_path):
     assert_refused(["run", "hopper-reorient", "--floor", "slope=5"], "the hopper has no floor", tmp_path / "o", code=2)
+
+
+def test_the_videos_readout_shows_the_friction_under_the_wheels():
+    """A video's readout gives the friction under the wheels, frame by frame. An ice strip across
+    the path: the scene's 1.00 before it, the strip's 0.05 while the axle is over it. A strip under
+    the left wheel only: the range "0.05 - 1.00" while that wheel is on it."""
+    from nhsim.render import plan_frames, readout
+
+    def frictions(patch):
+        result = nhsim.run(Accelerate(), duration=4.0, floor=[patch])
+        plan = plan_frames(result, width=160, height=120, fps=20, speed=1.0, camera="overhead")
+        assert readout(plan, 0)[0].split("\n")[1] == "friction"
+        return plan, [readout(plan, k)[1].split("\n")[1] for k in range(plan.num_frames)]
+
+    plan, lines = frictions("patch=1.5,-1,2.5,1,0.05")
+    assert lines[0] == "1.00" and set(lines) <= {"1.00", "0.05", "0.05 - 1.00"}
+    x = plan.position[[k for k, line in enumerate(lines) if line == "0.05"], 0]
+    assert len(x) > 3 and np.all((x > 1.5 - 0.1) & (x < 2.5 + 0.1))  # the axle over the strip, give or take a wheel
+    _, lines = frictions("patch=1.5,0,2.5,1,0.05")
+    assert "0.05 - 1.00" in lines and "0.05" not in lines
