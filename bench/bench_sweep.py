@@ -3,11 +3,11 @@
 Prints, in one run on the same DDR model, number of simulations and thread count:
 open-loop ``mujoco.rollout`` sim-steps/s (the physics limit: no Python between steps), and
 closed-loop sweep sim-steps/s through :class:`nhsim.plants.MujocoPlant` on mujoco.batch with the
-full controller stack (ddr-flatness planner at 100 Hz, torque layer every step, recorder),
-for the PID and the linearizing (FL) layers, with one MjData per thread and per simulation,
-and the ratios closed/open. The rollout replays the closed loop's own torques (held per
-planner period), so both step the same motions and contacts. Aim: ratio >= 0.8 at 256
-simulations on 2 threads.
+full controller stack (ddr-flatness planner at 100 Hz, torque layer every step inside MuJoCo's
+step, recorder), for the PID and the linearizing (FL) layers, with one MjData per thread and per
+simulation, and the ratios closed/open. The rollout replays the closed loop's own torques (held
+per planner period), so both step the same motions and contacts. Aim: ratio >= 0.95 at 256
+simulations on 2 threads, either layer.
 
 Usage: python bench/bench_sweep.py [--nsim 256] [--threads 2] [--seconds 2] [--repeat 3]
 """
@@ -93,7 +93,7 @@ def main() -> None:
         mjdata = "MjData per simulation" if persistent else "MjData per thread    "
         default = "  (default)" if not persistent else ""
         print(f"inner={inner:<3} {mjdata}  open-loop rollout {open_:10,.0f} sim-steps/s   closed-loop sweep "
-              f"{closed:10,.0f} sim-steps/s   ratio {closed / open_:.2f}{default}")
+              f"{closed:10,.0f} sim-steps/s ({1e6 / closed:5.2f} us/sim-step)   ratio {closed / open_:.2f}{default}")
 
 
 if __name__ == "__main__":

@@ -46,7 +46,9 @@ def main() -> None:
     args = ap.parse_args()
     width, height = video.parse_size(args.size)
     cores = len(os.sched_getaffinity(0))
-    result = nhsim.run("ddr-flatness", tf=10.0, timing="smooth", duration=(args.frames - 1) / 30)
+    # Half a frame past the last frame's time: a run ends on the physics step nearest its duration,
+    # which must not fall short of that frame.
+    result = nhsim.run("ddr-flatness", tf=10.0, timing="smooth", duration=(args.frames - 0.5) / 30)
     plan = plan_frames(result, width=width, height=height, fps=30, speed=1.0, camera="follow")
     assert plan.num_frames == args.frames, plan.num_frames
     video.check_backend()  # once, outside the timings
