@@ -328,6 +328,9 @@ class _Batch:
     def check(self, label: str) -> None:
         """Marks the simulations that diverged, with :class:`_Single`'s messages."""
         number = self.sim.warning[:, :, 1]
+        # The usual case first: no new warning, and the sums finite (so every entry is).
+        if number.sum() == self.warnings.sum() and np.isfinite(self.qpos.sum() + self.qvel.sum()):
+            return
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         for i in np.flatnonzero(self.alive & ((number.sum(axis=1) > self.warnings) | ~finite)):
             if number[i].sum() > self.warnings[i]:

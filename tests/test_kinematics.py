@@ -83,3 +83,21 @@ def test_odometry_recovers_a_circle_exactly():
 @pytest.mark.parametrize("angle, expected", [(np.pi, np.pi), (-np.pi, np.pi), (3 * np.pi / 2, -np.pi / 2), (0.1, 0.1)])
 def test_wrap_angle(angle, expected):
     assert kin.wrap_angle(angle) == pytest.approx(expected, abs=1e-15)
+
+
+def test_remainder_2pi_is_ieee_remainder_elementwise():
+    """nhsim.robots.planar.remainder_2pi against math.remainder(x, 2 pi), bit for bit: small
+    differences (its fast path), past pi, many turns, exact ties at +-pi, signed zeros."""
+    import math
+
+    from nhsim.robots.planar import remainder_2pi
+
+    rng = np.random.default_rng(5)
+    cases = [rng.uniform(-3.1, 3.1, 50), rng.uniform(-7, 7, 50), rng.uniform(-1e4, 1e4, 50),
+             np.array([math.pi, -math.pi, 0.0, -0.0, 3 * math.pi, 2 * math.pi, np.nextafter(math.pi, 0)])]
+    for x in cases:
+        got = remainder_2pi(x)
+        want = np.array([math.remainder(float(v), 2 * math.pi) for v in x])
+        np.testing.assert_array_equal(got, want)
+        assert np.array_equal(np.signbit(got), np.signbit(want))
+        assert got is not x

@@ -16,6 +16,8 @@ def remainder_2pi(x: np.ndarray) -> np.ndarray:
     fmod is exact, and moving its result by one period into [-pi, pi] is exact too (Sterbenz:
     pi < |r| < 2 pi); only an exact tie |r| = pi needs the quotient's parity, left to math.
     """
+    if np.all(np.abs(x) < math.pi):  # the usual case between two samples: fmod leaves x as it is
+        return np.array(x, dtype=float)
     period = 2.0 * math.pi
     r = np.fmod(x, period)
     r = np.where(np.abs(r) > math.pi, r - np.copysign(period, r), r)
