@@ -79,21 +79,26 @@ def main() -> None:
     cases = [(inner, persistent) for inner in ("pid", "fl") for persistent in (False, True)]
     best_closed = {c: np.inf for c in cases}
     best_open = {c: np.inf for c in cases}
+    paired = {c: [] for c in cases}  # open/closed wall of each back-to-back pair
     for _ in range(args.repeat):  # interleaved, so a busy spell on a shared machine hits all alike
         for inner, persistent in cases:
             wall, torques = closed_loop(model, inner, nsim=args.nsim, threads=args.threads, seconds=args.seconds,
                                         persistent=persistent)
+            open_wall = open_loop(model, torques, threads=args.threads, nsim=args.nsim)
             best_closed[inner, persistent] = min(best_closed[inner, persistent], wall)
-            best_open[inner, persistent] = min(best_open[inner, persistent],
-                                               open_loop(model, torques, threads=args.threads, nsim=args.nsim))
+            best_open[inner, persistent] = min(best_open[inner, persistent], open_wall)
+            paired[inner, persistent].append(open_wall / wall)
     print(f"model ddr, timestep {model.opt.timestep * 1e3:g} ms, {args.nsim} simulations x "
-          f"{steps // args.nsim} steps on {args.threads} threads, best of {args.repeat}")
+          f"{steps // args.nsim} steps on {args.threads} threads, best of {args.repeat}; the ratio of the bests, "
+          f"and in brackets the median and range of the {args.repeat} back-to-back pairs' ratios")
     for inner, persistent in cases:
         closed, open_ = steps / best_closed[inner, persistent], steps / best_open[inner, persistent]
         mjdata = "MjData per simulation" if persistent else "MjData per thread    "
         default = "  (default)" if not persistent else ""
+        pairs = paired[inner, persistent]
         print(f"inner={inner:<3} {mjdata}  open-loop rollout {open_:10,.0f} sim-steps/s   closed-loop sweep "
-              f"{closed:10,.0f} sim-steps/s ({1e6 / closed:5.2f} us/sim-step)   ratio {closed / open_:.2f}{default}")
+              f"{closed:10,.0f} sim-steps/s ({1e6 / closed:5.2f} us/sim-step)   ratio {closed / open_:.2f} "
+              f"(pairs {np.median(pairs):.2f}, {min(pairs):.2f}-{max(pairs):.2f}){default}")
 
 
 if __name__ == "__main__":
