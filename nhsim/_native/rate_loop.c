@@ -201,7 +201,22 @@ static void gtb_compute(const mjModel* m, mjData* d, mjtNum* s) {
     }
   }
 
-  // rhs = G^T M G nu + G^T (M Gdot_u + bias), GtB = G^T B
+  // M G (nv, 2) and M Gdot_u + bias (nv), once; then rhs = G^T M G nu + G^T (M Gdot_u + bias) and
+  // GtB = G^T B, the rows where a column of G is zero left out of its sums
+  mjtNum* MG = mj_stackAllocNum(d, 2 * nv);
+  mjtNum* drift_force = mj_stackAllocNum(d, nv);
+  for (int i = 0; i < nv; i++) {
+    const mjtNum* Mi = M + nv * i;
+    mjtNum MG0 = 0, MG1 = 0, MGd = 0;
+    for (int j = 0; j < nv; j++) {
+      MG0 += Mi[j] * G[j];
+      MG1 += Mi[j] * G[nv + j];
+      MGd += Mi[j] * Gdot_u[j];
+    }
+    MG[i] = MG0;
+    MG[nv + i] = MG1;
+    drift_force[i] = MGd + bias[i];
+  }
   mjtNum nu[2], rhs[2], GtB[2][2];
   for (int a = 0; a < 2; a++) {
     const mjtNum* ch = s + CHANNEL_ADR + a * C_SIZE;
@@ -212,16 +227,9 @@ static void gtb_compute(const mjModel* m, mjData* d, mjtNum* s) {
     mjtNum GtMG[2] = {0, 0}, drift = 0;
     for (int i = 0; i < nv; i++) {
       if (Ga[i] == 0) continue;
-      const mjtNum* Mi = M + nv * i;
-      mjtNum MG0 = 0, MG1 = 0, MGd = 0;
-      for (int j = 0; j < nv; j++) {
-        MG0 += Mi[j] * G[j];
-        MG1 += Mi[j] * G[nv + j];
-        MGd += Mi[j] * Gdot_u[j];
-      }
-      GtMG[0] += Ga[i] * MG0;
-      GtMG[1] += Ga[i] * MG1;
-      drift += Ga[i] * (MGd + bias[i]);
+      GtMG[0] += Ga[i] * MG[i];
+      GtMG[1] += Ga[i] * MG[nv + i];
+      drift += Ga[i] * drift_force[i];
     }
     rhs[a] = GtMG[0] * nu[0] + GtMG[1] * nu[1] + drift;
     for (int b = 0; b < 2; b++) {
