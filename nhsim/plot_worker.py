@@ -114,10 +114,14 @@ class PlotWorker:
 
 def _serve(jobs: int, done: int) -> int:
     """The child's work: import, wait for the job, draw, report."""
+    import importlib
+
     import numpy as np
 
-    import nhsim.plot
-    import nhsim.robots  # the other robots' plotters, and MuJoCo, while the parent simulates
+    # The imports the parent does not wait for: the figure code, and the other robots' plotters
+    # (and MuJoCo) while the parent simulates.
+    for module in ("nhsim.plot", "nhsim.robots"):
+        importlib.import_module(module)
     from nhsim.results import RunResult
 
     chunks = []
@@ -129,7 +133,7 @@ def _serve(jobs: int, done: int) -> int:
     with np.load(trajectory) as arrays:
         result = RunResult(metrics=metrics, trajectory=dict(arrays), plotter=plotter)
     with open(out, "wb") as f:
-        (plotter or nhsim.plot.plot_run)(result, f)
+        result.draw_figure(f)
         f.flush()
         os.fsync(f.fileno())
     os.write(done, b"ok")

@@ -298,6 +298,14 @@ class RunResult:
     trajectory: dict[str, np.ndarray]
     plotter: Callable[["RunResult", Any], None] | None = None
 
+    def draw_figure(self, file) -> None:
+        """Draws the run's plot.png into a binary file object with its robot's plotter."""
+        plotter = self.plotter
+        if plotter is None:
+            from nhsim.plot import plot_run as plotter
+
+        plotter(self, file)
+
     def save(self, out: str | os.PathLike, *, plot: bool = True, video: bool = False,
              draw_plot: Callable[[dict, Any, Path, Path], bool] | None = None, **video_options: Any) -> Path:
         """Writes the run folder ``out`` whole: trajectory.npz, plot.png, video.mp4 (if ``video``), metrics.json.
@@ -345,13 +353,9 @@ class RunResult:
                 _write_file(new / "trajectory.npz", lambda f: np.savez(f, **self.trajectory))
                 files["trajectory.npz"] = _describe(new / "trajectory.npz")
                 if plot:
-                    plotter = self.plotter
-                    if draw_plot is None or not draw_plot(self.metrics, plotter, new / "trajectory.npz",
+                    if draw_plot is None or not draw_plot(self.metrics, self.plotter, new / "trajectory.npz",
                                                           new / "plot.png"):
-                        if plotter is None:
-                            from nhsim.plot import plot_run as plotter
-
-                        _write_file(new / "plot.png", lambda f: plotter(self, f))
+                        _write_file(new / "plot.png", self.draw_figure)
                     files["plot.png"] = _describe(new / "plot.png")
                 if video:
                     from nhsim.video import write_video
