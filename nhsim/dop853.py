@@ -26,6 +26,7 @@ __all__ = ["Solution", "solve", "native"]
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # step-size control
 ERROR_EXPONENT = -1 / (7 + 1)                      # the error estimator is of order 7
 TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
+FINISHED = "The solver successfully reached the end of the integration interval."
 
 
 @functools.cache
@@ -82,7 +83,8 @@ class Solution:
     """A finished integration: its dense output over [t_min, t_max] and how it ended.
 
     Attributes:
-      t_min, t_max: The interval integrated (s).
+      ts: (S + 1,) the step ends (s), from the start: the interval is [t_min, t_max].
+      steps: The S steps' interpolants, in order.
       y_end: (n,) the state at t_max.
       success: False where the step size fell below the spacing of floats.
       message: Why it stopped.
@@ -124,7 +126,7 @@ def _initial_step(fun, t0, y0, t_bound, f0, direction, rtol, atol) -> float:
     f1 = fun(t0 + h0 * direction, y0 + h0 * direction * f0)
     d2 = _rms((f1 - f0) / scale) / h0
     h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** (1 / 8)
-    return min(100 * h0, h1, interval, np.inf)
+    return min(100 * h0, h1, interval)  # SciPy's max_step is inf here
 
 
 def _error_norm(tab, K, h, scale) -> float:
@@ -175,7 +177,7 @@ def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: floa
     h_abs = _initial_step(fun, t0, y, t_end, f, direction, rtol, atol)
     K_ext = np.empty((tab.N_STAGES_EXTENDED, n))
     K = K_ext[:tab.N_STAGES + 1]
-    t, ts, steps, message, success = t0, [t0], [], "The solver successfully reached the end of the integration interval.", True
+    t, ts, steps = t0, [t0], []
     while t != t_end:
         min_step = 10 * np.abs(np.nextafter(t, direction * np.inf) - t)
         h_abs = min_step if h_abs < min_step else h_abs
@@ -212,7 +214,7 @@ def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: floa
         steps.append(_Step(t, t_new, y, F))
         ts.append(t_new)
         t, y, f = t_new, y_new, f_new
-    return Solution(np.array(ts), tuple(steps), y, success, message)
+    return Solution(np.array(ts), tuple(steps), y, True, FINISHED)
 
 
 @dataclasses.dataclass(frozen=True)
