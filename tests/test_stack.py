@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from planners import Constant, Ramp
 
 import nhsim
 from controllers import FeedbackLinearizing, JointRatePID, Planner
@@ -12,24 +13,6 @@ from nhsim.robots import Dynamics, RobotState, describe
 MODEL = nhsim.load_model("ddr")
 ROBOT = describe("ddr", MODEL)
 PARAMS = ROBOT.params
-
-
-class Constant(Planner):
-    def __init__(self, v, omega):
-        self.u = (v, omega)
-
-    def command(self, t, pose, internal):
-        return np.tile(self.u, (len(pose), 1))
-
-
-class Ramp(Planner):
-    """u_d = (a_v t, a_w t): a constant commanded acceleration."""
-
-    def __init__(self, a_v, a_w):
-        self.a = np.array([a_v, a_w])
-
-    def command(self, t, pose, internal):
-        return np.tile(self.a * t, (len(pose), 1))
 
 
 class OutOfReach(Planner):
