@@ -164,10 +164,20 @@ def test_scale_plays_the_same_motion_slower(name, params):
     keep = np.flatnonzero(3.0 * t <= slow.trajectory["t"][-1] + 1e-9)[::10]  # (the settle time is not scaled)
     idx = np.searchsorted(slow.trajectory["t"], 3.0 * t[keep] - 1e-9)
     np.testing.assert_allclose(slow.trajectory["t"][idx], 3.0 * t[keep], atol=1e-9)
+    # Two integrations to rtol 1e-11, one 3x longer: the poses differ by the integrators' error
+    # (measured 7e-9 at worst, on the sliding mode; 1e-7 bounds it 15x over).
+    pose_tol = 1e-7
     np.testing.assert_allclose(slow.trajectory["pose_ideal"][idx], book.trajectory["pose_ideal"][keep],
-                               rtol=0, atol=1e-7)  # 3x longer integration: a little more error
+                               rtol=0, atol=pose_tol)
+    # A command is a function of the state, so it differs by at most the law's Lipschitz constant
+    # times pose_tol: 1 for the smooth laws, k max|z| / eps inside the sliding mode's sat(sigma / eps)
+    # layer (2.4e3 at the book's k = 1, eps = 1e-3: measured 1.3e-7 on AVX2 and baseline kernels).
+    gain = 1.0
+    if "eps" in book.metrics["params"]:
+        v = book.metrics["params"]
+        gain = max(gain, v["k"] * float(np.abs(book.trajectory["z_ideal"][:, :2]).max()) / v["eps"])
     np.testing.assert_allclose(slow.trajectory["u_cmd_ideal"][idx], book.trajectory["u_cmd_ideal"][keep] / 3.0,
-                               rtol=0, atol=1e-7)
+                               rtol=0, atol=gain * pose_tol)
 
 
 def test_smooth_timing_starts_and_ends_at_rest_on_the_same_path():

@@ -234,6 +234,18 @@ def test_gtb_torques_equal_the_python_law_on_random_states(name):
     assert clipped >= 10
 
 
+# How closely whole runs of the two laws agree, as a fraction of each array's largest magnitude.
+# The laws differ by rounding (numpy's SIMD kernels against C, about 1e-14 of a torque); contact
+# then carries that difference along. On the two-wheeled robots it stays at rounding (measured
+# 4e-10 of the range at worst, on AVX2 and with numpy's baseline kernels): 1e-8 bounds it with a
+# 25x margin. The skid-steer is over-constrained (four wheels that scrub against each other in every
+# turn, with statically indeterminate contact forces): once its wheels spin, it grows a rounding
+# difference e-fold about every 50 ms until they grip again (measured 1e-15 m at 1.2 s, 6e-7 m at
+# 2.2 s; 1.7e-5 of the range at worst on AVX2 and baseline kernels, 1e-6 on AVX-512): 1e-3 bounds it
+# with a 60x margin. Before its wheels first spin (slip over 0.1 m/s) it agrees to 1e-10 as the others do.
+WHOLE_RUN_AGREEMENT = {"ddr": 1e-8, "tendon": 1e-8, "skid": 1e-3}
+
+
 @pytest.mark.parametrize("robot_name,given", [
     ("ddr", {"tf": 1.0}),                          # the book's timing, saturated
     ("ddr", {"tf": 3.0, "timing": "smooth"}),
@@ -241,19 +253,21 @@ def test_gtb_torques_equal_the_python_law_on_random_states(name):
     ("skid", {"tf": 3.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0)}),
 ])
 def test_gtb_whole_runs_agree_with_the_python_law(robot_name, given):
-    """Whole flatness runs with G^T B in the step and in Python. While the robot drives (the first
-    1.2 s) every recorded array agrees within 1e-10 (m, rad, m/s, N m): rounding. As it comes to
-    rest the wheels' contacts go from slipping to sticking, which amplifies that rounding (measured:
-    2e-11 m on nhsim's DDR; on the skid-steer 1e-7 m, 6e-6 N m, and 2e-4 rad/s of its wheels'
-    55 rad/s): within 1e-6 m, and 1e-4 (rad/s, N m) plus 1e-5 of the value, to the end."""
+    """Whole flatness runs with G^T B in the step and in Python agree to rounding, carried through
+    contact as :data:`WHOLE_RUN_AGREEMENT` states; the skid-steer to 1e-10 (m, rad, m/s, N m) until
+    its wheels first spin."""
     native, python = run_pair("ddr-flatness", robot_name, inner="fl", **given)
-    driving = native["t"] <= 1.2
+    slip = np.abs(python["wheel_slip"]).reshape(len(python["t"]), -1).max(axis=1)
+    spins = np.flatnonzero(slip > 0.1)
+    gripping = python["t"] < (python["t"][spins[0]] if spins.size else np.inf)
+    if robot_name == "skid":
+        assert 0.5 < gripping.sum() * 0.01 < 2.0  # it drives a while before the wheels spin
     for key in python:
-        np.testing.assert_allclose(native[key][driving], python[key][driving], rtol=0, atol=1e-10, err_msg=key)
-        if key == "q":
-            np.testing.assert_allclose(native[key], python[key], rtol=0, atol=1e-6, err_msg=key)
-        else:
-            np.testing.assert_allclose(native[key], python[key], rtol=1e-5, atol=1e-4, err_msg=key)
+        scale = float(np.max(np.abs(python[key]), initial=0.0))
+        np.testing.assert_allclose(native[key], python[key], rtol=0, atol=WHOLE_RUN_AGREEMENT[robot_name] * scale,
+                                   err_msg=key)
+        if robot_name == "skid":
+            np.testing.assert_allclose(native[key][gripping], python[key][gripping], rtol=0, atol=1e-10, err_msg=key)
     assert np.ptp(native["q"][:, 0, 0]) > 0.05
 
 
