@@ -6,7 +6,7 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["Param", "resolve"]
+__all__ = ["Param", "resolve", "parse_number"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,10 +39,10 @@ class Param:
             parts = text.split(",")
             if len(parts) != 3:
                 raise ValueError(f"{self.name} must be x,y,theta (three numbers, m and rad), got {text!r}")
-            return self.check(tuple(_number(self.name, p) for p in parts))
+            return self.check(tuple(parse_number(self.name, p) for p in parts))
         if self.kind == "choice":
             return self.check(text)
-        return self.check(_number(self.name, text))
+        return self.check(parse_number(self.name, text))
 
     def check(self, value: Any) -> Any:
         """Validates a Python value and returns it normalized; raises ValueError."""
@@ -51,6 +51,9 @@ class Param:
                 raise ValueError(f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}")
             return value
         if self.kind == "pose":
+            if isinstance(value, (str, bytes, bytearray)):  # "120" would be read as (1, 2, 0), one character each
+                raise ValueError(f"{self.name} must be a pose (x, y, theta): three numbers, not the string {value!r} "
+                                 f"(on the command line, --set {self.name}=x,y,theta)")
             try:
                 values = tuple(float(v) for v in value)
             except (TypeError, ValueError):
@@ -78,7 +81,19 @@ class Param:
         return f"{self.name:<14} {str(default):<18} {self.unit:<8} {self.doc}{extra}"
 
 
-def _number(name: str, text: str) -> float:
+def parse_number(name: str, text: str) -> float:
+    """A finite number from command-line text, as Python's ``float`` reads it but without its
+    digit-group underscores ("1_0" is refused, not read as 10).
+
+    Args:
+      name: What the number is, for the message.
+      text: The text.
+
+    Raises:
+      ValueError: one line naming ``name`` and the text.
+    """
+    if "_" in text:
+        raise ValueError(f"{name} must be a number, got {text!r} (digits only: no underscores)")
     try:
         value = float(text)
     except ValueError:
