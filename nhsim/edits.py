@@ -48,6 +48,8 @@ def check_model_value(name: str, value: Any) -> float:
         raise ValueError(f"{name} must be a number, got {value!r}")
     value = float(value)
     if not math.isfinite(value) or (value <= minimum if strict else value < minimum):
+        if minimum == -math.inf:  # any finite number: no bound to name
+            raise ValueError(f"{name} must be a finite number" + (f" ({unit})" if unit else "") + f", got {value!r}")
         bound = ">" if strict else ">="
         raise ValueError(f"{name} must be a finite number {bound} {minimum:g} {unit}".rstrip() + f", got {value!r}")
     return value
@@ -60,8 +62,20 @@ def check_motor(value: Any) -> str:
     return value
 
 
-def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str) -> None:
-    """Makes the robot's wheel actuators DC motors (``motor="dc"``), in place; "torque" leaves them."""
+def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str, source: str | None = None) -> None:
+    """Makes the robot's wheel actuators DC motors (``motor="dc"``), in place; "torque" leaves them.
+
+    Args:
+      spec: The robot's scene.
+      roles: Its elements by role (the wheel motors).
+      motor: One of :data:`MOTORS`.
+      robot: The robot's name, for messages.
+      source: The user's MJCF file the spec was read from, for messages (None: nhsim's model).
+
+    Raises:
+      ValueError: the robot has no wheel motors, or its model no ``dc_motor`` default class with a
+        ``<dcmotor>`` (naming the user's file).
+    """
     if check_motor(motor) == "torque":
         return
     if not roles.motors:
@@ -69,8 +83,10 @@ def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str) -> None:
                          f"(Roles.motors)")
     default = spec.find_default(DC_MOTOR_CLASS)
     if default is None or default.actuator.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR:
-        raise ValueError(f"the {robot} model has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the "
-                         f"DC motors' constants from")
+        where = f"the {robot} model" if source is None else f"your {robot} model {source}"
+        raise ValueError(f"{where} has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the DC motors' "
+                         f"constants from: add <default class=\"{DC_MOTOR_CLASS}\"><dcmotor .../></default> "
+                         f"(as models/ddr/ddr.xml has) or drop motor=\"dc\"")
     for name in roles.motors:
         actuator = spec.actuator(name)
         for field in _MOTOR_FIELDS:
@@ -199,11 +215,15 @@ class ModelEdits:
     com_offset: Any = None
     floor: Any = None
 
-    def apply_spec(self, robot_roles, spec: mujoco.MjSpec, *, robot: str = "robot") -> mujoco.MjSpec:
-        """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it."""
+    def apply_spec(self, robot_roles, spec: mujoco.MjSpec, *, robot: str = "robot",
+                   source: str | None = None) -> mujoco.MjSpec:
+        """Sets the edits (single numbers) on a scene's MjSpec, in place; returns it.
+
+        ``robot`` names the robot and ``source`` the user's MJCF file the spec was read from (None:
+        nhsim's model), for messages."""
         roles = robot_roles
         if self.motor is not None:
-            apply_motor(spec, roles, self.motor, robot=robot)
+            apply_motor(spec, roles, self.motor, robot=robot, source=source)
         if self.floor is not None:
             from nhsim.floors import apply_floor
 

@@ -156,7 +156,8 @@ def _edited_spec(spec: Scenario, own: Robot | None, friction, edits: ModelEdits)
     if own is None:
         return edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
                                 robot=spec.robot)
-    return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name)
+    return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name,
+                                                                    source=own.source_file)
 
 
 def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, Any], one: dict[str, np.ndarray],

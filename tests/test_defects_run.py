@@ -33,3 +33,22 @@ def test_digit_group_underscores_are_refused_in_numbers_from_text(kind, text):
     with pytest.raises(ValueError, match=r"tf must be a number, got '1_0' \(digits only: no underscores\)"):
         Param("tf", (0.0, 0.0, 0.0) if kind == "pose" else 1.0, "s", "t", kind=kind).parse(text)
     assert parse_number("tf", "1e1") == 10.0 and parse_number("tf", " 10 ") == 10.0
+
+
+def test_a_nan_centre_of_mass_offset_says_finite_not_a_bound_of_minus_infinity():
+    """It said "com_offset must be a finite number >= -inf m"."""
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", tf=1.0, com_offset=float("nan"))
+    assert str(raised.value) == "com_offset must be a finite number (m), got nan"
+
+
+def test_dc_motors_on_a_users_robot_without_the_class_name_the_users_file():
+    """It said "the ddr model has no 'dc_motor' default class", as if nhsim's model lacked it."""
+    from nhsim.robots import DifferentialDrive
+
+    robot = DifferentialDrive.from_mjcf("tests/models/tendon_ddr.xml", wheels=("spin_r", "spin_l"))
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", robot=robot, tf=1.0, motor="dc")
+    message = str(raised.value)
+    assert message.startswith("your ddr model ") and "tests/models/tendon_ddr.xml has no 'dc_motor' default class" \
+        in message and "\n" not in message

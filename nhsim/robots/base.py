@@ -405,6 +405,11 @@ class Robot(abc.ABC):
                    chained: bool) -> dict[str, np.ndarray]:
         """The arrays of trajectory.npz from one run and the ideal plant's (under :meth:`named`)."""
 
+    @property
+    def source_file(self) -> str | None:
+        """The user's MJCF file this description was read from, for messages; None for nhsim's model."""
+        return None
+
     def source_spec(self) -> mujoco.MjSpec:
         """A fresh MjSpec of the scene this robot was read from (model edits start from it)."""
         from nhsim.models import load_spec

@@ -237,6 +237,11 @@ class DifferentialDrive(Robot):
     def read_params(self, model: mujoco.MjModel) -> DDRParams:
         return ddr_params(model) if self.description is None else self.description.params()
 
+    @property
+    def source_file(self) -> str | None:
+        source = None if self.description is None else self.description.source
+        return None if source is None else str(source)
+
     def source_spec(self) -> mujoco.MjSpec:
         if self.description is None:
             return super().source_spec()
