@@ -9,7 +9,7 @@ TEST_STAMP := $(VENV)/.installed-test-stamp
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip setuptools wheel
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e .
 	touch $(STAMP)
 
 # A DDR on MuJoCo physics following Example 14.17's flat-output plan, time-scaled rest to rest over
@@ -25,9 +25,16 @@ $(TEST_STAMP): $(STAMP)
 	touch $(TEST_STAMP)
 
 # Two workers, one per core of the CI machine; a test file stays on one worker (module fixtures,
-# the Ray cluster of test_sweep).
+# the Ray cluster of test_sweep). Then the numerics-heavy files again with numpy's baseline SIMD
+# kernels (numpy picks AVX2 or AVX-512 kernels at run time, which round sums differently): their
+# tolerances must hold on any CPU.
+NUMERIC_TESTS := tests/test_rate_loop.py tests/test_planners_ideal.py tests/test_batch_plant.py \
+	tests/test_dop853.py tests/test_kinematics.py tests/test_integrate.py tests/test_drift_parts.py \
+	tests/test_flatness.py tests/test_stack.py tests/test_com_offset.py tests/test_readme.py
+
 test: $(TEST_STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadfile
+	NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4" $(PY) -m pytest -q -n 2 --dist loadfile $(NUMERIC_TESTS)
 
 bench: $(STAMP)
 	$(PY) bench/bench_ddr.py
