@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
+
 import mujoco
 import numpy as np
 
@@ -30,17 +32,37 @@ __all__ = ["Sample", "SimulationError", "IdealPlant", "MujocoPlant", "SampleAndH
 FEEDBACK = ("truth", "odometry")  # what the planner reads on physics
 
 
-def check_feedback(feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0) -> tuple[str, float, int]:
-    """Validates the feedback options of a physics run (see :class:`MujocoPlant`); raises ValueError
-    in one line naming the allowed values."""
+def check_feedback(feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, *,
+                   allow_unused: bool = False) -> tuple[str, float, int]:
+    """Validates the feedback options of a physics run (see :class:`MujocoPlant`).
+
+    Args:
+      feedback: One of :data:`FEEDBACK`.
+      encoder_noise: Encoder noise (rad, a finite number >= 0); it applies with odometry only.
+      seed: The noise's seed, a whole number >= 0 (numpy's integers too); with odometry only.
+      allow_unused: Accept a noise or seed without odometry (unused): a sweep's grid may cross
+        ``feedback`` with ``encoder_noise``. By default they are refused, not ignored.
+
+    Returns:
+      (feedback, encoder_noise as a float, seed as an int).
+
+    Raises:
+      ValueError: one line naming the allowed values, or the option that needs odometry.
+    """
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of: {', '.join(FEEDBACK)}, got {feedback!r}")
-    if isinstance(encoder_noise, bool) or not (isinstance(encoder_noise, (int, float)) and
+    if isinstance(encoder_noise, bool) or not (isinstance(encoder_noise, numbers.Real) and
                                                math.isfinite(encoder_noise) and encoder_noise >= 0):
         raise ValueError(f"encoder_noise must be a finite number >= 0 (rad), got {encoder_noise!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f"seed must be a whole number >= 0, got {seed!r}")
-    return feedback, float(encoder_noise), seed
+    if feedback != "odometry" and not allow_unused:
+        for name, value in (("encoder_noise", encoder_noise), ("seed", seed)):
+            if value != 0:
+                raise ValueError(f"{name} applies to odometry feedback only (with feedback {feedback!r} the planner "
+                                 f"reads MuJoCo's pose, no encoders): drop it or add --feedback odometry "
+                                 f"(feedback=\"odometry\")")
+    return feedback, float(encoder_noise), int(seed)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -410,7 +432,8 @@ class MujocoPlant:
         backend = ("single" if batch == 1 and edits is None else "batch") if backend is None else backend
         if backend not in ("single", "batch") or (backend == "single" and (batch != 1 or edits is not None)):
             raise ValueError(f"backend must be 'batch', or 'single' for one robot with no edits, got {backend!r}")
-        self.feedback, self.encoder_noise, self.seed = check_feedback(feedback, encoder_noise, seed)
+        # A sweep's batch of truth feedback may carry a swept noise it does not use (the grid crossed them).
+        self.feedback, self.encoder_noise, self.seed = check_feedback(feedback, encoder_noise, seed, allow_unused=True)
         self.robot, self.model, self.torque_layer = robot, robot.model, torque_layer
         self.params = robot.params
         self.dt = float(self.model.opt.timestep)

@@ -20,20 +20,69 @@ from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, check_feedback
 from nhsim.results import RunResult
-from nhsim.robots import Robot, describe, robot_class
+from nhsim.robots import ROBOT_CLASSES, Robot, describe, robot_class
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
-__all__ = ["run", "run_result", "edited_robot", "PLANTS", "CORE_KEYS", "core_trajectory", "RUN_OPTIONS"]
+__all__ = ["run", "run_result", "edited_robot", "PLANTS", "CORE_KEYS", "core_trajectory", "RUN_OPTIONS",
+           "PHYSICS_OPTIONS", "check_plant_options", "check_floor"]
 
 # Run options beyond the model parameters (nhsim.edits.MODEL_PARAMS) that a sweep fixes for every point.
 RUN_OPTIONS = ("motor", "floor", "wheel_radius_error", "feedback", "encoder_noise", "seed")
 
 PLANTS = ("mujoco", "ideal")
 
+# The options of nhsim.run that set the physical model or what the planner reads on physics: the
+# ideal plant (the chapter's no-slip kinematics) has none of them.
+PHYSICS_OPTIONS = ("friction", "mass", "damping", "com_offset", "wheel_radius_error", "motor", "floor", "feedback",
+                   "encoder_noise", "seed")
+
+
+def check_plant_options(plant: str, options: dict[str, Any]) -> None:
+    """Refuses physics-only options on the ideal plant, before any work.
+
+    Args:
+      plant: "mujoco" or "ideal".
+      options: Options of :data:`PHYSICS_OPTIONS` by name; None is not given, and neither is a
+        default value (``feedback`` "truth", ``encoder_noise`` and ``seed`` 0).
+
+    Raises:
+      ValueError: one line naming the options given with ``plant="ideal"``.
+    """
+    if plant != "ideal":
+        return
+    defaults = {"feedback": "truth", "encoder_noise": 0, "seed": 0}
+    given = [name for name in PHYSICS_OPTIONS
+             if options.get(name) is not None and not (name in defaults and options[name] == defaults[name])]
+    if given:
+        verb, it = ("applies", "it") if len(given) == 1 else ("apply", "them")
+        raise ValueError(f"{', '.join(given)} {verb} to the physics plant only; drop {it} or use --plant mujoco "
+                         f"(plant=\"mujoco\")")
+
+
+def check_floor(floor: Any) -> Floor | None:
+    """A run's ``floor`` as a :class:`nhsim.floors.Floor` (None stays None): a Floor, one CLI item
+    ("patch=x0,y0,x1,y1,mu" or "slope=DEG[,HEADING]") or a list or tuple of them.
+
+    Raises:
+      ValueError: anything else (a number, a list of numbers), or an item parse_floor refuses.
+    """
+    if floor is None or isinstance(floor, Floor):
+        return floor
+    items = [floor] if isinstance(floor, str) else floor
+    if not isinstance(items, (list, tuple)) or not all(isinstance(item, str) for item in items):
+        raise ValueError(f"floor must be a nhsim.floors.Floor, or its items as strings (\"patch=x0,y0,x1,y1,mu\", "
+                         f"\"slope=DEG[,HEADING]\") alone or in a list, got {floor!r}")
+    return parse_floor(list(items))
+
 
 def _custom(planner: Planner, robot: str) -> Scenario:
-    stack = robot_class(robot)(load_model(robot)).stack_params
+    cls = robot_class(robot)
+    if not cls.runs_user_planners:
+        takes = [name for name in sorted(ROBOT_CLASSES) if robot_class(name).runs_user_planners]
+        raise ValueError(f"a user's planner ({type(planner).__name__}) cannot run on the {robot}: its runs read "
+                         f"nhsim's own planner (see 'nhsim list'); user planners run on: {', '.join(takes)}")
+    stack = cls(load_model(robot)).stack_params
     return Scenario(name="custom", robot=robot, example="user planner", summary=type(planner).__name__,
                     params=(Param("goal", None, "m,m,rad", "goal pose", kind="pose"),), stack=stack,
                     planner=lambda v: planner, duration=lambda v: math.nan,
@@ -76,7 +125,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         believed it was (``believed_goal_error_m``) and how far that was from where it was
         (``odometry_drift_final_m``).
       encoder_noise: With odometry, Gaussian noise on each encoder reading (rad, standard deviation).
-      seed: The encoder noise's seed.
+      seed: The encoder noise's seed (a whole number, numpy's too). A noise or a seed other than 0
+        is refused without odometry, and every option from ``friction`` to ``seed`` on the ideal
+        plant (:data:`PHYSICS_OPTIONS`): they would not apply.
       duration: Simulated time (s); default the scenario's. Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
       progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
@@ -86,9 +137,16 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       A :class:`RunResult`; nothing is written unless ``.save(dir)`` is called.
 
     Raises:
-      ValueError: unknown scenario, robot, plant or parameter, a bad value.
-      SimulationError: the simulation diverged.
+      ValueError: unknown scenario, robot, plant or parameter, a bad value, an option that does not
+        apply (physics options on the ideal plant, noise without odometry), a user's planner on a
+        robot that runs only its own.
+      SimulationError: the simulation diverged, or the ideal plant found the closed loop too stiff.
     """
+    if plant not in PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
+    check_plant_options(plant, {"friction": friction, "mass": mass, "damping": damping, "com_offset": com_offset,
+                                "wheel_radius_error": wheel_radius_error, "motor": motor, "floor": floor,
+                                "feedback": feedback, "encoder_noise": encoder_noise, "seed": seed})
     batch = check_batch(batch)
     if duration is not None:
         duration = check_duration(duration)
@@ -101,14 +159,11 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         spec = get_scenario(scenario)
         if kind is not None and kind != spec.robot:
             raise ValueError(f"{spec.name} is a scenario of the {spec.robot}, not of a {kind}")
-    if plant not in PLANTS:
-        raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
     values = resolve(spec.all_params, params, scenario=spec.name)
     if motor is not None:
         check_motor(motor)
-    if floor is not None and not isinstance(floor, Floor):
-        floor = parse_floor([floor] if isinstance(floor, str) else list(floor))
-    check_feedback(feedback, encoder_noise, seed)
+    floor = check_floor(floor)
+    feedback, encoder_noise, seed = check_feedback(feedback, encoder_noise, seed)
     robot_ = edited_robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset,
                           motor=motor, floor=floor, wheel_radius_error=wheel_radius_error)
     model = robot_.model

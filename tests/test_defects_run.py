@@ -52,3 +52,80 @@ def test_dc_motors_on_a_users_robot_without_the_class_name_the_users_file():
     message = str(raised.value)
     assert message.startswith("your ddr model ") and "tests/models/tendon_ddr.xml has no 'dc_motor' default class" \
         in message and "\n" not in message
+
+
+# -- 6: encoder noise and seed without odometry ---------------------------------------------------
+
+@pytest.mark.parametrize("option", [{"encoder_noise": 0.01}, {"seed": 3}, {"encoder_noise": 0.01, "seed": 3}])
+def test_encoder_noise_or_a_seed_without_odometry_is_refused_not_ignored(option):
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", tf=1.0, **option)
+    assert "applies to odometry feedback only" in str(raised.value) and "--feedback odometry" in str(raised.value)
+
+
+def test_check_feedback_takes_numpy_integers_and_refuses_noise_without_odometry():
+    from nhsim.plants import check_feedback
+
+    assert check_feedback("odometry", np.float32(0.5), np.int64(3)) == ("odometry", 0.5, 3)
+    assert type(check_feedback("odometry", 0.0, np.int64(3))[2]) is int
+    assert check_feedback("truth", 0.0, 0) == ("truth", 0.0, 0)
+    assert check_feedback("truth", 0.01, 3, allow_unused=True) == ("truth", 0.01, 3)  # a sweep's crossed grid
+    with pytest.raises(ValueError, match=r"^seed applies to odometry feedback only"):
+        check_feedback("truth", 0.0, 3)
+    with pytest.raises(ValueError, match="seed must be a whole number >= 0, got 3.0"):
+        check_feedback("odometry", 0.0, 3.0)
+
+
+def test_a_numpy_integer_seed_is_a_seed():
+    """seed=np.int64(3) was refused ("seed must be a whole number"); it runs as seed=3, bit for bit."""
+    kw = dict(tf=0.5, feedback="odometry", encoder_noise=0.01)
+    a, b = nhsim.run("ddr-flatness", seed=np.int64(3), **kw), nhsim.run("ddr-flatness", seed=3, **kw)
+    np.testing.assert_array_equal(a.trajectory["q_odometry"], b.trajectory["q_odometry"])
+
+
+# -- 9: physics options on the ideal plant --------------------------------------------------------
+
+@pytest.mark.parametrize("option, name", [
+    ({"friction": 0.3}, "friction"), ({"mass": 12.0}, "mass"), ({"damping": 0.05}, "damping"),
+    ({"com_offset": 0.05}, "com_offset"), ({"wheel_radius_error": (0.01, 0.01)}, "wheel_radius_error"),
+    ({"motor": "dc"}, "motor"), ({"motor": "torque"}, "motor"), ({"floor": "slope=5"}, "floor"),
+    ({"feedback": "odometry"}, "feedback"), ({"feedback": "odometry", "encoder_noise": 0.01}, "feedback, encoder_noise"),
+])
+def test_physics_options_on_the_ideal_plant_are_refused_not_recorded(option, name):
+    """The ideal plant recorded them in metrics.json as if they applied."""
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", tf=1.0, plant="ideal", **option)
+    verb = "apply" if "," in name else "applies"
+    assert str(raised.value).startswith(f"{name} {verb} to the physics plant only; drop ")
+    assert "--plant mujoco" in str(raised.value)
+
+
+def test_the_cli_refuses_friction_on_the_ideal_plant_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--plant", "ideal", "--friction",
+                           "0.3", "--out", str(out)], capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.strip().splitlines() == [
+        "nhsim: error: friction applies to the physics plant only; drop it or use --plant mujoco (plant=\"mujoco\")"]
+    assert not out.exists()
+
+
+# -- 25: a user's planner on the hopper, a floor of the wrong type --------------------------------
+
+def test_a_users_planner_on_the_hopper_is_refused_in_one_line():
+    """It failed with AttributeError: 'Constant' object has no attribute 'duration'."""
+    from planners import Constant
+
+    with pytest.raises(ValueError) as raised:
+        nhsim.run(Constant(0.1, 0.1), robot="hopper", duration=1.0)
+    assert str(raised.value) == ("a user's planner (Constant) cannot run on the hopper: its runs read nhsim's own "
+                                 "planner (see 'nhsim list'); user planners run on: car, ddr, disk")
+
+
+@pytest.mark.parametrize("floor", [5, [5], 2.5, {"slope": 5}])
+def test_a_floor_that_is_no_floor_is_refused_in_one_line(floor):
+    """floor=5 failed with TypeError: 'int' object is not iterable."""
+    with pytest.raises(ValueError, match=r"^floor must be a nhsim.floors.Floor, or its items as strings"):
+        nhsim.run("ddr-flatness", tf=1.0, floor=floor)

@@ -108,8 +108,10 @@ def test_run_arguments_are_validated_as_the_cli_validates(kwargs, words):
 def test_numpy_numbers_are_numbers():
     """np.int64 and np.float64 durations and frictions are accepted alike (np.int64 was refused)."""
     a = nhsim.run("ddr-flatness", tf=1.0, plant="ideal", duration=np.int64(1))
-    b = nhsim.run("ddr-flatness", tf=1.0, plant="ideal", duration=np.float64(1.0), friction=np.float32(0.5))
+    b = nhsim.run("ddr-flatness", tf=1.0, plant="ideal", duration=np.float64(1.0))
     assert a.metrics["duration_s"] == b.metrics["duration_s"] == 1.0
+    c = nhsim.run("ddr-flatness", tf=0.5, duration=np.float64(0.5), friction=np.float32(0.5))
+    assert c.metrics["friction"] == 0.5
 
 
 def test_cli_refuses_bad_timing_in_one_line_and_writes_nothing(tmp_path):

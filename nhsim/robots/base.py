@@ -251,6 +251,8 @@ class Robot(abc.ABC):
     # batch keeping one MjData per simulation holds.
     reads_step_fields: bool = False
     input_coordinates: tuple[int, ...] | None = None
+    # Whether nhsim.run takes a user's planner on this robot (the hopper's runs read its own gait's).
+    runs_user_planners: bool = True
     # Fractions by which the stepped model's wheels differ from the radius these parameters assume
     # (:meth:`on_model`), or None: the model is the one described.
     wheel_radius_error: tuple[float, ...] | None = None

@@ -293,6 +293,7 @@ class Hopper(Robot):
     heading = 2
     input_coordinates = (0, 1)
     roles = Roles(chassis=TORSO, wheel_joints=SHAPE, wheel_geoms=(), floor=None)
+    runs_user_planners = False  # its metrics and header read the gait's (HopperGait: duration, peak rates)
 
     def __init__(self, model: mujoco.MjModel):
         super().__init__(model)
