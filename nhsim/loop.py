@@ -69,10 +69,13 @@ def simulate(plant, planner: Planner, *, start: np.ndarray, duration: float, per
 
 def sample_times(duration: float, period: float) -> list[float]:
     """The record times of a run: 0, period, 2 period, ..., and ``duration`` itself after a last,
-    shorter period where ``duration`` is no whole number of periods (1e-9 of a period is whole)."""
+    shorter period where ``duration`` is no whole number of periods (1e-9 of a period is whole).
+
+    A run always reaches ``duration``: a period longer than the run gives [0, duration] (the
+    tolerance is 1e-9 of the shorter of the two, so a 1e10 s period no longer swallows a 2 s run)."""
     whole = max(0, int(math.floor(duration / period + 1e-9)))
     times = [k * period for k in range(whole + 1)]
-    if duration - whole * period > 1e-9 * period:
+    if duration - whole * period > 1e-9 * min(period, duration):
         times.append(float(duration))
     return times
 
@@ -95,19 +98,36 @@ def planner_period(rate: float, dt: float) -> float:
     return whole * dt
 
 
-def check_timing(duration: float, dt: float) -> float:
-    """The time a run ends at: ``duration`` itself where it is a whole number of physics timesteps dt
-    (1e-6 of a step is whole), else the nearest whole step (the physics cannot stop within one, so
-    a run ends within half a step of the time asked, and both plants end there).
+def check_timing(duration: float, dt: float, *, exact: bool = False, what: str = "duration") -> float:
+    """The time a run ends at, a whole number of physics timesteps dt (the physics cannot stop within
+    one; 1e-9 of a step, and the rounding of duration / dt, is whole).
+
+    Args:
+      duration: Simulated seconds.
+      dt: Physics timestep (s).
+      exact: Refuse a duration that is no whole number of steps (one the caller gave: ``--duration``),
+        where otherwise it ends at the nearest whole step (a scenario's own, from its parameters:
+        ``omega`` can make it 2 pi / omega), within half a step of the time asked.
+      what: The duration, for messages.
+
+    Returns:
+      ``duration`` itself where it is whole, else the nearest whole step.
 
     Raises:
-      ValueError: a duration shorter than one timestep.
+      ValueError: a duration shorter than one timestep, or (``exact``) one that is no whole number
+        of them, naming the two nearest durations that are.
     """
     steps = duration / dt
     if steps < 1 - 1e-6:
-        raise ValueError(f"duration {duration:g} s is shorter than one physics timestep ({dt:g} s)")
-    if not math.isfinite(steps) or abs(steps - round(steps)) <= 1e-6:  # too long: check_work refuses it
+        raise ValueError(f"{what} {duration:g} s is shorter than one physics timestep ({dt:g} s)")
+    if not math.isfinite(steps):  # too long: check_work refuses it
         return duration
+    if abs(steps - round(steps)) <= 1e-9 + 8 * np.finfo(float).eps * steps:
+        return duration
+    if exact:
+        below, above = math.floor(steps) * dt, math.ceil(steps) * dt
+        raise ValueError(f"{what} {duration:.12g} s is no whole number of physics steps ({dt:g} s): use "
+                         f"{below:.12g} or {above:.12g} s")
     return round(steps) * dt
 
 

@@ -169,13 +169,14 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
+    given = duration is not None  # refused unless whole steps; the scenario's own ends at the nearest step
     if duration is None:
         duration = spec.duration(hooks)
         if math.isnan(duration):
             raise ValueError("a user's planner needs duration=SECONDS")
     duration = check_duration(duration)
     dt = float(model.opt.timestep)
-    duration = check_timing(duration, dt)
+    duration = check_timing(duration, dt, exact=given)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
     one, one_ideal, wall = simulate_against_ideal(

@@ -24,12 +24,35 @@ def test_a_run_ends_at_the_time_asked():
     assert nhsim.run("ddr-flatness", tf=2.0, duration=2.006).metrics["steps"] == 1003
 
 
-def test_a_duration_between_physics_steps_ends_at_the_nearest_step():
-    """pi s is 1570.8 physics steps: the run ends at 1571 steps, 3.142 s, within half a 2 ms step of the
-    time asked (it used to stop at 3.14 s, the whole planner period nearest), on both plants alike."""
-    for plant in ("mujoco", "ideal"):
-        t = nhsim.run("ddr-flatness", tf=2.0, duration=np.pi, plant=plant).trajectory["t"]
-        assert t[-1] == pytest.approx(3.142, abs=1e-12) and t[-2] == pytest.approx(3.14)
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+@pytest.mark.parametrize("kwargs, words", [
+    ({"duration": np.pi}, "duration 3.14159265359 s is no whole number of physics steps (0.002 s): use 3.14 or "
+                          "3.142 s"),
+    ({"duration": 1.003}, "duration 1.003 s is no whole number of physics steps (0.002 s): use 1.002 or 1.004 s"),
+    ({"duration": 1.0 + 1e-10}, "use 1 or 1.002 s"),
+])
+def test_a_duration_between_physics_steps_is_refused_with_the_two_that_work(kwargs, words, plant):
+    """pi s is 1570.8 physics steps: refused, naming 3.14 and 3.142 s (it ran 3.142 s silently, and 1.003 s
+    ran 1.002 s), on both plants alike, before any simulation."""
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", tf=2.0, plant=plant, **kwargs)
+    assert words in str(raised.value) and "\n" not in str(raised.value)
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+def test_a_scenarios_own_duration_between_steps_ends_at_the_nearest_step(plant):
+    """A scenario's length from its parameters (here tf + settle = 2.0005 s; omega makes ddr-sinusoid's
+    1 + pi s) is no duration given: the run ends at the nearest whole step, 2 s, on both plants alike."""
+    t = nhsim.run("ddr-flatness", tf=1.0005, plant=plant).trajectory["t"]
+    assert t[-1] == pytest.approx(2.0, abs=1e-12) and len(t) == 201
+
+
+def test_a_duration_within_rounding_of_a_whole_step_runs_to_the_time_asked():
+    """1e-9 of a step is rounding (0.3 / 0.002 is 149.99999999999997): the run ends at the time asked."""
+    t = nhsim.run("ddr-flatness", tf=0.3, duration=0.3, plant="ideal").trajectory["t"]
+    assert t[-1] == 0.3 and len(t) == 31
+    t = nhsim.run("ddr-flatness", tf=0.3, duration=0.3 + 1e-15).trajectory["t"]
+    assert t[-1] == pytest.approx(0.3, abs=1e-12) and len(t) == 31
 
 
 def test_a_planner_period_longer_than_the_run_is_cut_short():
@@ -38,10 +61,22 @@ def test_a_planner_period_longer_than_the_run_is_cut_short():
     np.testing.assert_allclose(result.trajectory["t"], [0.0, 2.0], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+def test_a_planner_period_far_longer_than_the_run_still_runs_to_its_end(plant):
+    """planner_rate 1e-10 Hz (a 1e10 s period) gave a 0 s run that exited 0: 1e-9 of the period (10 s)
+    swallowed the whole 2 s run. It runs the 2 s, the first command held over them."""
+    result = nhsim.run("ddr-flatness", tf=1.0, duration=2.0, planner_rate=1e-10, plant=plant)
+    np.testing.assert_allclose(result.trajectory["t"], [0.0, 2.0], rtol=0, atol=1e-12)
+    assert result.metrics["duration_s"] == pytest.approx(2.0, abs=1e-12)
+    if plant == "mujoco":
+        assert result.metrics["steps"] == 1000
+
+
 def test_sample_times():
     assert sample_times(1.0, 0.25) == [0.0, 0.25, 0.5, 0.75, 1.0]
     assert sample_times(0.3, 0.1) == pytest.approx([0.0, 0.1, 0.2, 0.3]) and len(sample_times(0.3, 0.1)) == 4
     assert sample_times(0.05, 0.1) == [0.0, 0.05]
+    assert sample_times(2.0, 1e10) == [0.0, 2.0]  # was [0.0]: a 0 s run
 
 
 @pytest.mark.parametrize("kwargs, words", [
