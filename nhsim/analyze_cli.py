@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 from typing import Any
@@ -103,6 +104,18 @@ def _check_combination(args) -> None:
         raise ValueError("--at needs one system: give SYSTEM or --coords with --field")
 
 
+@contextlib.contextmanager
+def _scaled():
+    """Turns the filtration's RuntimeError (numeric ranks at the generic points disagree with the
+    symbolic ones) on a user's fields into a one-line ValueError saying what to change."""
+    try:
+        yield
+    except RuntimeError as e:
+        detail = str(e).split(": ", 1)[-1].split(";")[0]
+        raise ValueError(f"your fields' {detail}: their entries differ by too many orders of magnitude at the "
+                         "generic points for a numeric rank; rescale them (or the coordinates)") from None
+
+
 def _handler(args) -> int:
     _check_combination(args)
     if args.bracket:
@@ -115,7 +128,9 @@ def _handler(args) -> int:
     if args.field:
         system = DriftlessSystem.from_text("custom", coords=args.coords, fields=args.field,
                                            params=_params(args.param), title="your system")
-        return _one(args, analyze(system))
+        with _scaled():
+            analysis = analyze(system)
+        return _one(args, analysis)
     if args.system:
         return _one(args, analyze(get_system(args.system)))
     analyses = [analyze(get_system(name)) for name in system_names()]
@@ -203,7 +218,8 @@ def _holonomy(args) -> int:
     symbols, pairs, local = parse_coordinates(args.coords, _params(args.param))
     W = sp.Matrix.vstack(*[parse_vector(t, local, len(symbols), f"constraint {i + 1}").T
                            for i, t in enumerate(args.constraint)])
-    h = holonomy(W, symbols, params=pairs)
+    with _scaled():
+        h = holonomy(W, symbols, params=pairs)
     f = h.filtration
     payload = {"coords": [str(c) for c in symbols], "constraints": [[str(e) for e in W.row(i)] for i in range(W.rows)],
                "annihilator": {b.label: [str(e) for e in b.field] for b in f.levels[0]},

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
+import re
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -51,6 +53,9 @@ __all__ = [
     "analyze",
     "parse_coordinates",
     "parse_vector",
+    "FUNCTIONS",
+    "CONSTANTS",
+    "MAX_EXPONENT",
 ]
 
 _RTOL = 1e-9  # numeric rank: singular values below this fraction of the largest count as zero
@@ -161,35 +166,218 @@ class DriftlessSystem:
         return cls(name=name, coords=symbols, fields=parsed, params=param_pairs, **kwargs)
 
 
+# -- expressions from text: a whitelist parser (nothing is evaluated as Python) -----------------
+
+MAX_EXPONENT = 12  # largest |numeric exponent| in a parsed expression: x**(10**10) is refused, not expanded
+_MAX_NUMBER_BITS = 1023  # a number raised to a power: at most this many bits (a float's range, 10**308)
+_MAX_TEXT = 1000  # characters in one component
+_MAX_DEPTH = 50  # nested parentheses and signs
+FUNCTIONS = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "cot": sp.cot, "sec": sp.sec, "csc": sp.csc,
+             "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "sinh": sp.sinh, "cosh": sp.cosh,
+             "tanh": sp.tanh, "exp": sp.exp, "log": sp.log, "sqrt": sp.sqrt, "abs": sp.Abs}
+CONSTANTS = {"pi": sp.pi, "E": sp.E}
+_TOKEN = re.compile(r"(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
+                    r"|(?P<op>\*\*|[-+*/()])|(?P<space>\s+)")
+_GRAMMAR = (f"numbers, the coordinates and parameters, + - * / ** ( ) and the functions {', '.join(FUNCTIONS)} "
+            f"(constants {', '.join(CONSTANTS)})")
+
+
 def parse_coordinates(coords: str | Sequence[str], params: Mapping[str, float] | None = None):
-    """Coordinate and parameter symbols from text: (coords, (symbol, value) pairs, name -> symbol)."""
+    """Coordinate and parameter symbols from text: (coords, (symbol, value) pairs, name -> symbol).
+
+    Raises:
+      ValueError: no names, a name that is not an identifier, or one that is a function or
+        constant of the expressions (:data:`FUNCTIONS`, :data:`CONSTANTS`).
+    """
     names = [c.strip() for c in (coords.split(",") if isinstance(coords, str) else coords) if c.strip()]
     if not names:
         raise ValueError("coordinates must be a comma-separated list of names, e.g. x,y,theta")
-    for c in names:
+    for c in [*names, *(params or {})]:
         if not c.isidentifier():
             raise ValueError(f"coordinate name {c!r} is not an identifier")
+        if c in FUNCTIONS or c in CONSTANTS:
+            raise ValueError(f"{c!r} names a function or constant of the expressions; call the coordinate or "
+                             "parameter something else")
     symbols = tuple(sp.Symbol(c, real=True) for c in names)
     pairs = tuple((sp.Symbol(k, real=True), float(v)) for k, v in (params or {}).items())
     local = {str(s): s for s in symbols + tuple(s for s, _ in pairs)}
     return symbols, pairs, local
 
 
-def parse_vector(text: str, local: dict, n: int, what: str) -> sp.Matrix:
-    """(n, 1) matrix from comma-separated expressions in the symbols of ``local``; ValueError if not."""
-    from sympy.parsing.sympy_parser import parse_expr, standard_transformations
+class _Expression:
+    """Recursive descent over the tokens of one component, building SymPy objects directly.
 
+    expr := term (("+" | "-") term)*;  term := factor (("*" | "/") factor)*;
+    factor := ("+" | "-") factor | power;  power := atom ["**" factor];
+    atom := NUMBER | SYMBOL | CONSTANT | FUNCTION "(" expr ")" | "(" expr ")".
+    The operators are Python's on SymPy objects, so an expression means what ``sympy.sympify``
+    of the same text would give, without evaluating the text.
+    """
+
+    def __init__(self, text: str, local: Mapping[str, sp.Symbol], what: str):
+        self.text, self.local, self.what = text, local, what
+        self.tokens: list[tuple[str, str, int]] = []
+        position = 0
+        while position < len(text):
+            match = _TOKEN.match(text, position)
+            if match is None:
+                raise ValueError(f"{what}: {text[position]!r} at position {position + 1} of {text!r} is not allowed; "
+                                 f"an expression takes {_GRAMMAR}")
+            if match.lastgroup != "space":
+                self.tokens.append((match.lastgroup, match.group(), position))
+            position = match.end()
+        self.index, self.depth = 0, 0
+
+    def _peek(self) -> str | None:
+        return self.tokens[self.index][1] if self.index < len(self.tokens) else None
+
+    def _fail(self, message: str) -> ValueError:
+        return ValueError(f"{self.what} does not parse ({self.text!r}): {message}")
+
+    def _expect(self, value: str) -> None:
+        if self._peek() != value:
+            found = "the end" if self._peek() is None else repr(self._peek())
+            raise self._fail(f"expected {value!r}, found {found}")
+        self.index += 1
+
+    def parse(self) -> sp.Expr:
+        if not self.tokens:
+            raise self._fail("a component is empty")
+        value = self._expr()
+        if self._peek() is not None:
+            kind, token, at = self.tokens[self.index]
+            raise self._fail(f"unexpected {token!r} at position {at + 1} (write products with *, powers with **)")
+        return value
+
+    def _expr(self) -> sp.Expr:
+        value = self._term()
+        while self._peek() in ("+", "-"):
+            op = self.tokens[self.index][1]
+            self.index += 1
+            right = self._term()
+            value = value + right if op == "+" else value - right
+        return value
+
+    def _term(self) -> sp.Expr:
+        value = self._factor()
+        while self._peek() in ("*", "/"):
+            op = self.tokens[self.index][1]
+            self.index += 1
+            right = self._factor()
+            value = value * right if op == "*" else value / right
+        return value
+
+    def _nested(self):
+        self.depth += 1
+        if self.depth > _MAX_DEPTH:
+            raise self._fail(f"more than {_MAX_DEPTH} nested parentheses or signs")
+
+    def _factor(self) -> sp.Expr:
+        if self._peek() in ("+", "-"):
+            op = self.tokens[self.index][1]
+            self.index += 1
+            self._nested()
+            value = self._factor()
+            self.depth -= 1
+            return value if op == "+" else -value
+        return self._power()
+
+    def _power(self) -> sp.Expr:
+        base = self._atom()
+        if self._peek() != "**":
+            return base
+        self.index += 1
+        self._nested()
+        exponent = self._factor()
+        self.depth -= 1
+        _check_power(base, exponent, self.what, self.text)
+        return base ** exponent
+
+    def _atom(self) -> sp.Expr:
+        if self.index >= len(self.tokens):
+            raise self._fail("it ends where a number, name or ( is expected")
+        kind, token, at = self.tokens[self.index]
+        self.index += 1
+        if kind == "number":
+            value = float(token)
+            if not math.isfinite(value):
+                raise self._fail(f"the number {token} is not finite")
+            return sp.Float(token) if any(c in token for c in ".eE") else sp.Integer(token)
+        if kind == "name":
+            if token in self.local:
+                return self.local[token]
+            if token in CONSTANTS:
+                return CONSTANTS[token]
+            if token in FUNCTIONS:
+                self._expect("(")
+                self._nested()
+                argument = self._expr()
+                self.depth -= 1
+                self._expect(")")
+                return FUNCTIONS[token](argument)
+            raise ValueError(f"{self.what} uses unknown symbol(s) {token}; declare them with the coordinates "
+                             f"(--coords) or as parameters (--param); functions: {', '.join(FUNCTIONS)}")
+        if token == "(":
+            self._nested()
+            value = self._expr()
+            self.depth -= 1
+            self._expect(")")
+            return value
+        raise self._fail(f"unexpected {token!r} at position {at + 1}")
+
+
+def _bits(number: sp.Expr) -> int:
+    """About how many bits a number's magnitude takes (exact numbers: numerator and denominator)."""
+    if isinstance(number, sp.Integer):
+        return abs(int(number)).bit_length()
+    if isinstance(number, sp.Rational):
+        return max(abs(int(number.p)).bit_length(), int(number.q).bit_length())
+    if isinstance(number, sp.Float):
+        _, mantissa, exponent, _ = number._mpf_
+        return abs(int(exponent) + int(mantissa).bit_length()) if mantissa else 0
+    return 2  # pi, E
+
+
+def _check_power(base: sp.Expr, exponent: sp.Expr, what: str, text: str) -> None:
+    """Refuses, before SymPy computes it, a power with a numeric exponent beyond MAX_EXPONENT or
+    an exact number that would have more than _MAX_NUMBER_BITS bits."""
+    if exponent.is_Number and (not exponent.is_finite or abs(exponent) > MAX_EXPONENT):
+        raise ValueError(f"{what} raises to the power {exponent} ({text!r}): exponents are limited to "
+                         f"+-{MAX_EXPONENT} (larger ones only make SymPy expand huge polynomials)")
+    if base.is_Number and exponent.is_Number and _bits(base) * abs(float(exponent)) > _MAX_NUMBER_BITS:
+        raise ValueError(f"{what}: {base}**{exponent} is too large a number ({text!r})")
+
+
+def parse_vector(text: str, local: dict, n: int, what: str) -> sp.Matrix:
+    """(n, 1) matrix from comma-separated expressions in the symbols of ``local``.
+
+    The text is parsed by a whitelist (nothing is evaluated as Python): numbers, the symbols of
+    ``local``, ``+ - * / ** ( )``, the functions :data:`FUNCTIONS` of one argument and the
+    constants :data:`CONSTANTS`. Numeric exponents are limited to +-:data:`MAX_EXPONENT`.
+
+    Raises:
+      ValueError: (one line) the wrong number of components, a character or name outside the
+        whitelist, a syntax error, too large an exponent or too long a component, or a component
+        that is undefined (a division by zero: ``zoo``, ``nan``, an infinity) or complex.
+    """
     parts = [p for p in text.split(",")]
     if len(parts) != n:
         raise ValueError(f"{what} must have {n} comma-separated components, got {len(parts)} in {text!r}")
-    try:
-        exprs = [parse_expr(p.strip(), local_dict=dict(local), transformations=standard_transformations) for p in parts]
-    except Exception as e:  # sympy raises SyntaxError, TokenError, TypeError, ...
-        raise ValueError(f"{what} does not parse ({text!r}): {type(e).__name__}") from None
+    exprs = []
+    for k, part in enumerate(parts):
+        if len(part) > _MAX_TEXT:
+            raise ValueError(f"{what}: component {k + 1} is {len(part)} characters long, more than {_MAX_TEXT}")
+        e = _Expression(part, local, what).parse()
+        for p in e.atoms(sp.Pow):
+            if p.exp.is_Number and abs(p.exp) > MAX_EXPONENT:
+                raise ValueError(f"{what}: component {k + 1} ({part.strip()!r}) is {p}: exponents are limited to "
+                                 f"+-{MAX_EXPONENT}")
+        if e.has(sp.zoo, sp.nan, sp.oo, -sp.oo, sp.I):
+            raise ValueError(f"{what}: component {k + 1} ({part.strip()!r}) is {e}: undefined (a division by zero, "
+                             "or an infinite or complex value)")
+        exprs.append(e)
     allowed = set(local.values())
     for e in exprs:
-        if not isinstance(e, sp.Expr):
-            raise ValueError(f"{what} has a component that is not an expression: {text!r}")
         unknown = e.free_symbols - allowed
         if unknown:
             raise ValueError(f"{what} uses unknown symbol(s) {', '.join(sorted(map(str, unknown)))}; "

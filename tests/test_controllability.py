@@ -275,3 +275,62 @@ def test_cli_table_json_and_errors(capsys, tmp_path):
         captured = capsys.readouterr()
         assert captured.out == "" and captured.err.startswith("nhsim: error: ") and captured.err.count("\n") == 1
         assert not bad.exists()
+
+
+# -- expressions from text (issue 22, defects 12 and 21) --------------------------------------------
+
+
+def test_field_text_is_parsed_by_a_whitelist_and_never_evaluated(tmp_path, monkeypatch, capsys):
+    """`--field` and `--constraint` text used to go through SymPy's parse_expr, which evaluates
+    Python: this one created a file. The whitelist parser refuses the quote in one line, and no
+    file appears; well-formed text means what SymPy's own parse of it means."""
+    monkeypatch.chdir(tmp_path)
+    attack = "__import__('os').system('touch f'),0"
+    for option in ("--field", "--constraint"):
+        assert main(["analyze", "--coords", "x,y", option, attack, option, "0,1"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("nhsim: error: ") and err.count("\n") == 1 and "is not allowed" in err, err
+    assert not (tmp_path / "f").exists()
+    for text in ("x.__class__", "lambda: 0", "x if y else 0", "x[0]", "'x'", "x @ y", "x^2", "x; y", "2x", "sin x",
+                 "I", "oo", "S(1)", "eval(1)"):
+        with pytest.raises(ValueError) as e:
+            DriftlessSystem.from_text("t", coords="x,y", fields=[f"{text},1"])
+        assert "\n" not in str(e.value)
+    from nhsim.controllability import parse_coordinates, parse_vector
+
+    symbols, _, local = parse_coordinates("x,y,theta", {"L": 2.0})
+    text = "cos(theta)*L/2 - 1.5e-3*x**2 + sqrt(y)/pi, -(x - y)**-2 + exp(-x) * tan(theta), abs(x)**(1/2) + E"
+    ours = parse_vector(text, local, 3, "field")
+    theirs = sp.Matrix([sp.sympify(p, locals=local) for p in text.split(",")])
+    assert (ours - theirs).applyfunc(sp.simplify) == sp.zeros(3, 1)
+    assert ours[0].has(sp.Float) and not ours[2].has(sp.Float)  # 1/2 is exact, as SymPy's own parse has it
+    with pytest.raises(ValueError, match="names a function"):
+        parse_coordinates("x,sin")
+
+
+@pytest.mark.parametrize("field, words", [
+    ("1/0,0,0", "undefined"),
+    ("0/0,0,0", "undefined"),
+    ("log(0),0,0", "undefined"),
+    ("sqrt(-1),0,0", "complex"),
+    ("x**(10**10),0,0", "exponents are limited"),
+    ("10**10**10,0,0", "exponents are limited"),
+    ("(x**6)**3,0,0", "exponents are limited"),
+    ("(999**12)**12,0,0", "too large a number"),
+    ("1e999*x,0,0", "not finite"),
+    ("(" * 60 + "x" + ")" * 60 + ",0,0", "nested"),
+])
+def test_undefined_fields_and_huge_exponents_are_one_line_refusals(capsys, field, words):
+    """`--field "1/0,0,0"` (SymPy's zoo) and `--field "x**(10**10),0"` (expanded by SymPy for
+    minutes) used to end in tracebacks: both are refused in one line before any analysis."""
+    assert main(["analyze", "--coords", "x,y,z", "--field", field, "--field", "0,1,0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nhsim: error: ") and err.count("\n") == 1 and words in err, err
+
+
+def test_badly_scaled_fields_are_a_one_line_refusal(capsys):
+    """Fields whose numeric ranks disagree with their symbolic ones (entries 1e287 apart) used to
+    end in the filtration's RuntimeError traceback."""
+    assert main(["analyze", "--coords", "x,y", "--field", "(99**12)**11,0", "--field", "0,1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nhsim: error: ") and err.count("\n") == 1 and "rescale" in err, err
