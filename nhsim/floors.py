@@ -19,9 +19,15 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-__all__ = ["Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values"]
+__all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values"]
 
 MAT = 0.001  # m: a patch's thickness
+# m: the farthest a patch's edge may lie from the origin. A mat is a box as large as the patch, and
+# MuJoCo's box-wheel collision loses precision with the box's size: measured on nhsim's DDR at rest
+# on a centred square mat, the contact normal tilts 8e-8 rad at a half-size of 1e4 m, 4e-6 at 1e6,
+# 0.06 at 1e11, and at 1e13 the wheels no longer touch the mat at all (while metrics, which test
+# the wheels' positions, say they are on it).
+MAX_EXTENT = 1e4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,12 +75,15 @@ def _numbers(text: str, item: str, counts: Sequence[int]) -> list[float]:
 
 def parse_floor(items: Sequence[str]) -> Floor:
     """``patch=x0,y0,x1,y1,mu`` (any number) and ``slope=DEG[,HEADING]`` (at most one) to a Floor;
-    ValueError in one line for anything else."""
+    ValueError in one line for anything else (a patch corner beyond :data:`MAX_EXTENT` included)."""
     patches, slope = [], None
     for item in items:
         kind, sep, text = item.partition("=")
         if kind == "patch" and sep:
             x0, y0, x1, y1, mu = _numbers(text, "patch", (5,))
+            if max(abs(x0), abs(y0), abs(x1), abs(y1)) > MAX_EXTENT:
+                raise ValueError(f"--floor patch corners must lie within {MAX_EXTENT:g} m of the origin in x and y "
+                                 f"(MuJoCo's wheel-mat contact loses precision beyond), got {text!r}")
             if not (x1 > x0 and y1 > y0 and mu > 0):
                 raise ValueError(f"--floor patch needs x0 < x1, y0 < y1 and mu > 0, got {text!r}")
             patch = Patch(x0, y0, x1, y1, mu)

@@ -77,6 +77,8 @@ def test_friction_under_points():
     (["--floor", "slope=95"], "degrees in [0, 90)"),
     (["--floor", "slope=10", "--floor", "slope=5"], "one slope"),
     (["--floor", "mud=1"], "takes patch=x0,y0,x1,y1,mu or slope"),
+    (["--floor", "patch=-1e20,-1e20,1e20,1e20,0.05"], "within 10000 m of the origin"),
+    (["--floor", "patch=0,0,1,10000.5,0.05"], "within 10000 m of the origin"),
 ])
 def test_bad_floor_is_one_line_and_writes_nothing(tmp_path, args, message):
     assert_refused(["run", "ddr-flatness", *args], message, tmp_path / "out")
@@ -104,3 +106,29 @@ def test_the_videos_readout_shows_the_friction_under_the_wheels():
     assert len(x) > 3 and np.all((x > 1.5 - 0.1) & (x < 2.5 + 0.1))  # the axle over the strip, give or take a wheel
     _, lines = frictions("patch=1.5,0,2.5,1,0.05")
     assert "0.05 - 1.00" in lines and "0.05" not in lines
+
+
+def test_a_patch_as_large_as_allowed_is_one_the_wheels_stand_on():
+    """A patch of +-1e20 m used to be accepted, and MuJoCo's wheels did not touch a mat that large
+    while metrics put them on it (issue 22, defect 11); corners are now bounded by MAX_EXTENT.
+    At that bound the wheels stand on the mat, with the mat's friction, on a vertical normal."""
+    import mujoco
+
+    from nhsim.floors import MAX_EXTENT, apply_floor
+    from nhsim.models import load_spec
+
+    L = MAX_EXTENT
+    assert parse_floor([f"patch={-L},{-L},{L},{L},0.05"]).patches == (Patch(-L, -L, L, L, 0.05),)
+    wheels = ("right_wheel_collision", "left_wheel_collision")
+    spec = load_spec("ddr")
+    apply_floor(spec, parse_floor([f"patch={-L},{-L},{L},{L},0.05"]), floor_geom="floor", wheel_geoms=wheels,
+                robot="ddr")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    for _ in range(250):
+        mujoco.mj_step(model, data)
+    mat = model.geom("floor_patch_0").id
+    on_mat = [c for c in data.contact if mat in (int(c.geom[0]), int(c.geom[1]))]
+    assert sorted(model.geom(int(g)).name for c in on_mat for g in c.geom if g != mat) == sorted(wheels)
+    for c in on_mat:
+        assert c.friction[0] == 0.05 and np.hypot(*c.frame[:2]) < 1e-6  # the normal is vertical
