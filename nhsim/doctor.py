@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # MuJoCo is imported where it is used: building the CLI parse
     from nhsim.mjcf_ddr import DDRDescription
 
 __all__ = ["Finding", "ContactReading", "CreepTest", "TorqueStep", "Report", "diagnose", "format_report",
-           "add_parser", "CREEP_LIMIT", "EQ_14_31_TOL"]
+           "add_parser", "check_timestep", "planned_steps", "CREEP_LIMIT", "EQ_14_31_TOL", "MAX_STEPS",
+           "MAX_TIMESTEP"]
 
 SETTLE_S = 0.3  # s of zero ctrl before anything is measured
 REST_SPEED = 0.01  # m/s: the base is at rest below this after settling
@@ -50,6 +51,12 @@ RADIUS_TOL = 0.05  # the test circle's measured radius against the commanded one
 TORSION_TOL = 0.01  # torsional friction against the yaw moment the tyres can make, b mu
 ROLLING_TOL = 1e-3  # rolling resistance as a fraction of the load
 MISMATCH_TOL = 1e-3  # wheel radii, relative
+# The doctor's work is bounded by the model's timestep: its measurements span fixed simulated times
+# (settling, the test circle, the torque steps), stepped in Python at about 0.1 ms a step on a 2-core
+# machine. A model needing more steps than this (a timestep below about 5e-5 s) is refused; a
+# timestep above MAX_TIMESTEP leaves fewer than 3 steps in the torque steps' window.
+MAX_STEPS = 100_000
+MAX_TIMESTEP = (STEP_T2 - STEP_T1) / 3
 _UP = np.array([0.0, 0.0, 1.0])  # world z, as in nhsim.mjcf_ddr
 _TORQUE_CASES = ((1.0, 1.0), (1.0, -1.0), (1.0, 0.0), (0.0, 1.0))
 
@@ -557,6 +564,39 @@ def _order(findings: list[Finding]) -> tuple[Finding, ...]:
 # The diagnosis
 
 
+def planned_steps(timestep: float) -> int:
+    """Physics steps a diagnosis takes at ``timestep`` (s): the description's and the doctor's
+    settling (SETTLE_S each), the test circle (CREEP_S) and four torque steps (STEP_T2 each)."""
+    settle = max(1, round(SETTLE_S / timestep))
+    return 2 * settle + round(CREEP_S / timestep) + 4 * round(STEP_T2 / timestep)
+
+
+def check_timestep(timestep: float) -> None:
+    """Refuses a timestep the doctor cannot measure with, in one line, before any step.
+
+    Args:
+      timestep: The model's ``opt.timestep`` (s).
+
+    Raises:
+      ValueError: the timestep is not positive, is above :data:`MAX_TIMESTEP` (too few steps in
+        the torque steps' 80-200 ms window), or would need more than :data:`MAX_STEPS` steps.
+    """
+    dt = float(timestep)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"the timestep of the model, {dt:g} s, must be a positive number of seconds")
+    if dt > MAX_TIMESTEP:
+        raise ValueError(f"timestep {dt:g} s is too coarse for the doctor: it reads the wheel accelerations "
+                         f"{1e3 * STEP_T1:g} to {1e3 * STEP_T2:g} ms after each torque step, which needs a timestep "
+                         f"of at most {MAX_TIMESTEP:.3g} s; check a copy of the model with a smaller one")
+    steps = planned_steps(dt)
+    if steps > MAX_STEPS:
+        shortest = (2 * SETTLE_S + CREEP_S + 4 * STEP_T2) / MAX_STEPS
+        raise ValueError(f"timestep {dt:g} s would need {steps:,} physics steps for the measurements of the "
+                         f"doctor (settling, the {CREEP_S:g} s test circle, four torque steps), more than its limit "
+                         f"of {MAX_STEPS:,}; check a copy of the model with a timestep of at least "
+                         f"{1.01 * shortest:.2g} s")
+
+
 def diagnose(model: mujoco.MjModel, description: DDRDescription) -> Report:
     """Runs the checkup on a compiled model; see the module docstring for what it measures.
 
@@ -565,10 +605,14 @@ def diagnose(model: mujoco.MjModel, description: DDRDescription) -> Report:
       description: Its :func:`nhsim.mjcf_ddr.derive` result.
 
     Returns:
-      The :class:`Report`. Takes well under a second for a small robot.
+      The :class:`Report`. Takes well under a second for a small robot at a 2 ms timestep.
+
+    Raises:
+      ValueError: a timestep the doctor cannot measure with (:func:`check_timestep`).
     """
     import mujoco
 
+    check_timestep(model.opt.timestep)
     start = time.perf_counter()
     desc, dt = description, model.opt.timestep
     rest, rest_speed = _settle(model, desc)
@@ -661,7 +705,8 @@ def _parse_wheels(text: str) -> tuple[str, str]:
 def _handler(args) -> int:
     from nhsim import mjcf_ddr
 
-    model, desc = mjcf_ddr.load(args.path, wheels=_parse_wheels(args.wheels), base=args.base)
+    model, desc = mjcf_ddr.load(args.path, wheels=_parse_wheels(args.wheels), base=args.base,
+                                check=lambda m: check_timestep(m.opt.timestep))  # before derive steps it
     report = diagnose(model, desc)
     print(json.dumps(report.as_dict()) if args.json else format_report(report))
     return 0

@@ -22,6 +22,7 @@ import dataclasses
 import functools
 import math
 from pathlib import Path
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -189,14 +190,16 @@ def _json_float(x: float) -> float | None:
 # Loading
 
 
-def load(path: str | Path, *, wheels: tuple[str, str],
-         base: str | None = None) -> tuple[mujoco.MjModel, DDRDescription]:
+def load(path: str | Path, *, wheels: tuple[str, str], base: str | None = None,
+         check: Callable[[mujoco.MjModel], None] | None = None) -> tuple[mujoco.MjModel, DDRDescription]:
     """Compiles an MJCF file (a scene or a bare robot) and derives its :class:`DDRDescription`.
 
     Args:
       path: The MJCF file; includes and assets resolve relative to it.
       wheels: (right, left) wheel hinge joint names.
       base: The body whose +x is forward; default the body carrying the free joint.
+      check: Called with the compiled model before it is derived (which steps it SETTLE_S), to
+        refuse it first (e.g. :func:`nhsim.doctor.check_timestep`); its ValueError propagates.
 
     Returns:
       (model, description).
@@ -212,6 +215,8 @@ def load(path: str | Path, *, wheels: tuple[str, str],
         model = rate_loop.add_to(mujoco.MjSpec.from_file(str(path))).compile()
     except Exception as e:  # MuJoCo reports parse and compile errors as ValueError, sometimes multi-line
         raise ValueError(f"cannot load {path}: {_one_line(str(e))}") from None
+    if check is not None:
+        check(model)
     return model, derive(model, wheels=wheels, base=base, source=str(path.resolve()))
 
 

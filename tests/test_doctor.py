@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import mujoco
@@ -196,3 +197,45 @@ def test_cli_unparseable_xml_is_one_line_exit_2(tmp_path):
     bad.write_text("<mujoco><worldbody><body><geom size='1'/></worldbody></mujoco>\n")
     proc = nhsim_cli("doctor", str(bad), "--wheels", "a,b")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "cannot load" in proc.stderr
+
+
+def _with_timestep(tmp_path, path: str, timestep: float):
+    spec = mujoco.MjSpec.from_file(path)
+    spec.option.timestep = timestep
+    out = tmp_path / f"dt_{timestep:g}.xml"
+    out.write_text(spec.to_xml())
+    return out
+
+
+@pytest.mark.parametrize("model, timestep, message", [
+    ((str(MODELS / "skid_cylinder.xml"), SKID_WHEELS), 0.5, "timestep 0.5 s is too coarse"),  # was an IndexError
+    (TENDON, 0.05, "at most 0.04 s"),
+    (TENDON, 1e-6, "timestep 1e-06 s would need 5,400,000 physics steps"),  # ran for minutes
+])
+def test_a_timestep_the_doctor_cannot_measure_with_is_refused_in_one_line_at_once(tmp_path, model, timestep, message):
+    """Issue 22, defect 22: at timestep 1e-6 s the doctor stepped for minutes, at 0.5 s it ended in
+    a traceback (no sample in the torque steps' 80-200 ms window). Both are refused in one line,
+    before the model is stepped at all (the description's settling included)."""
+    path = _with_timestep(tmp_path, model[0], timestep)
+    start = time.perf_counter()
+    proc = nhsim_cli("doctor", str(path), "--wheels", ",".join(model[1]))
+    assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+    assert proc.stderr.startswith("nhsim: error: ") and proc.stderr.count("\n") == 1 and message in proc.stderr
+    assert time.perf_counter() - start < 30  # the interpreter's start and imports; no stepping
+    with pytest.raises(ValueError, match="timestep"):
+        mjcf_ddr.load(path, wheels=model[1], check=lambda m: doctor.check_timestep(m.opt.timestep))
+
+
+def test_the_coarsest_and_finest_timesteps_allowed_give_a_report(tmp_path):
+    """At MAX_TIMESTEP the torque steps still have 3 steps in their window: findings, no crash; the
+    finest timestep allowed plans at most MAX_STEPS steps, a smaller one more."""
+    path = _with_timestep(tmp_path, str(MODELS / "skid_cylinder.xml"), doctor.MAX_TIMESTEP)
+    model, desc = mjcf_ddr.load(path, wheels=SKID_WHEELS)
+    rep = doctor.diagnose(model, desc)
+    assert len(rep.torque_steps) == 4 and "wheel-multi-contact" in rep.codes()
+    json.dumps(rep.as_dict(), allow_nan=False)
+    finest = (2 * doctor.SETTLE_S + doctor.CREEP_S + 4 * doctor.STEP_T2) / doctor.MAX_STEPS
+    doctor.check_timestep(1.01 * finest)
+    assert doctor.planned_steps(1.01 * finest) <= doctor.MAX_STEPS < doctor.planned_steps(0.99 * finest)
+    with pytest.raises(ValueError, match="physics steps"):
+        doctor.check_timestep(0.99 * finest)
