@@ -6,7 +6,7 @@ import abc
 
 import numpy as np
 
-__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_channels"]
+__all__ = ["Planner", "OpenLoopPlanner", "TorqueController", "check_channels", "check_planner_output"]
 
 
 class Planner(abc.ABC):
@@ -136,3 +136,31 @@ def check_channels(name: str, value, *, size: int, axes: str, positive: bool = F
         raise ValueError(f"{name} must be {count} finite number{'s' if size != 1 else ''} {bound} for {axes}, "
                          f"got {value!r}")
     return out
+
+
+def check_planner_output(planner: Planner, method: str, value, expected: tuple[int, ...], *, meaning: str,
+                         t: float | None = None):
+    """``value`` as a planner's ``method`` returned it, if it is an array of numbers of shape ``expected``.
+
+    The plants call it on every output of a user's planner (a few hundred nanoseconds), so a shape
+    that changes mid-run is named where it happens, not met as a bare numpy error deep in an
+    integrator or a torque layer.
+
+    Args:
+      planner: The planner, for the message.
+      method: The method that returned ``value``, e.g. "command".
+      value: What it returned.
+      expected: The shape it must have, e.g. (B, m).
+      meaning: What the axes are, for the message: "(B, m)", "(B, internal_dim)".
+      t: The time it was called at (s), or None (not a function of time).
+
+    Raises:
+      ValueError: one line naming the planner, the method, the time, the shape got and expected.
+    """
+    if isinstance(value, np.ndarray) and value.shape == expected and value.dtype.kind in "fiu":
+        return value
+    shape = getattr(value, "shape", None)
+    got = f"{type(value).__name__} of shape {shape}" if shape is not None else f"{type(value).__name__} {value!r}"[:120]
+    when = "" if t is None else f" at t={t:.6g} s"
+    raise ValueError(f"planner {type(planner).__name__}.{method} returned {got}{when}; it must return a {meaning} = "
+                     f"{expected} array of numbers")

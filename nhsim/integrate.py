@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from controllers.base import Planner
+from controllers.base import Planner, check_planner_output
 
 from nhsim import dop853
 from nhsim.errors import SimulationError
@@ -113,7 +113,7 @@ class Prescribed:
 def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.ndarray], *, q0: np.ndarray,
                 internal0: np.ndarray, extra: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                 extra0: np.ndarray | None = None, prescribed: Prescribed | None = None, label: str,
-                horizon: float = 2.0, rtol: float, atol: float) -> BatchIntegrator:
+                horizon: float = 2.0, rtol: float, atol: float, inputs: int | None = None) -> BatchIntegrator:
     """An ideal plant's batch in closed loop with the planner, each robot on its own integrator.
 
     One robot's state is y = [q (n), internal (k), e (m)], integrated as q' = rate(q, u),
@@ -121,6 +121,11 @@ def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.nd
     u = planner.command(t, q, internal); the planner's breakpoints end the chunks. With
     ``prescribed``, its coordinates of q come from its reference at each t and y holds only the
     others (q's free coordinates, n - r).
+
+    The planner gets copies of q and its internal states, never views of the integrator's state:
+    a planner that edits its arguments in place (``e = pose[:, :2]; e -= goal``) integrates as one
+    that does not. Its outputs are checked for their shapes at every call
+    (:func:`controllers.base.check_planner_output`).
 
     Args:
       planner: The planner.
@@ -131,6 +136,8 @@ def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.nd
       extra0: (B, m) their values at t = 0 (with ``extra``).
       prescribed: Coordinates of q that follow a reference instead of being integrated, or None.
       label, horizon, rtol, atol: As :class:`DenseIntegrator`.
+      inputs: The robot's number of inputs m, which the command's shape (1, m) is checked against
+        (None: not checked).
 
     Returns:
       The :class:`BatchIntegrator`; its (B, n' + k + m) states split as above (n' = n, or the
@@ -139,15 +146,21 @@ def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.nd
     n, k = q0.shape[1], planner.internal_dim
     free = None if prescribed is None else prescribed.free
     nq = n if free is None else len(free)
+    command_shape, internal_shape = None if inputs is None else (1, inputs), (1, k)
 
     def rhs(t, y):
         y = y.reshape(1, -1)
         q, internal = y[:, :nq], y[:, nq:nq + k]
         if free is not None:
             q = prescribed.configuration(t, q)
-        u = planner.command(t, q, internal)
+        u = planner.command(t, q.copy(), internal.copy())
+        if command_shape is not None:
+            check_planner_output(planner, "command", u, command_shape, meaning="(B, m)", t=t)
         q_rate = rate(q, u)
-        parts = [q_rate if free is None else q_rate[:, free], planner.internal_rate(t, q, internal)]
+        internal_rate = planner.internal_rate(t, q.copy(), internal.copy())
+        check_planner_output(planner, "internal_rate", internal_rate, internal_shape, meaning="(B, internal_dim)",
+                             t=t)
+        parts = [q_rate if free is None else q_rate[:, free], internal_rate]
         if extra is not None:
             parts.append(extra(q, u))
         return np.concatenate(parts, axis=1).ravel()
@@ -158,7 +171,15 @@ def closed_loop(planner: Planner, rate: Callable[[np.ndarray, np.ndarray], np.nd
                            rtol=rtol, atol=atol)
 
 
-def command_each(planner: Planner, t: float, q: np.ndarray, internal: np.ndarray) -> np.ndarray:
-    """(B, 2) the planner's command at (B, n) q, robot by robot as the integration calls it, so a
-    batch row is the single run's, bit for bit (a batched call may round differently)."""
-    return np.vstack([planner.command(t, q[i:i + 1], internal[i:i + 1]) for i in range(len(q))])
+def command_each(planner: Planner, t: float, q: np.ndarray, internal: np.ndarray, *,
+                 inputs: int | None = None) -> np.ndarray:
+    """(B, m) the planner's command at (B, n) q, robot by robot as the integration calls it, so a
+    batch row is the single run's, bit for bit (a batched call may round differently); each call
+    on copies of its rows, each command checked to be (1, ``inputs``) (where given)."""
+    rows = []
+    for i in range(len(q)):
+        u = planner.command(t, q[i:i + 1].copy(), internal[i:i + 1].copy())
+        if inputs is not None:
+            check_planner_output(planner, "command", u, (1, inputs), meaning="(B, m)", t=t)
+        rows.append(u)
+    return np.vstack(rows)

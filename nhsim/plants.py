@@ -20,7 +20,7 @@ import numbers
 import mujoco
 import numpy as np
 
-from controllers.base import OpenLoopPlanner, Planner, TorqueController
+from controllers.base import OpenLoopPlanner, Planner, TorqueController, check_planner_output
 from nhsim.edits import ModelEdits
 from nhsim.errors import SimulationError, check_warnings, warning_counts
 from nhsim.integrate import Prescribed, closed_loop, command_each
@@ -134,14 +134,23 @@ def _rows(value: np.ndarray | None, batch: int) -> np.ndarray | None:
     return None if value is None else np.repeat(np.asarray(value, dtype=float)[None], batch, axis=0)
 
 
+def initial_internal(planner: Planner, q: np.ndarray) -> np.ndarray:
+    """The planner's (B, internal_dim) internal states at t = 0 for (B, n) start configurations (a
+    copy of them), or ValueError naming the planner, the shape got and the shape expected."""
+    internal = planner.initial_internal(q.copy())
+    return check_planner_output(planner, "initial_internal", internal, (len(q), planner.internal_dim),
+                                meaning="(B, internal_dim)")
+
+
 def check_command(planner: Planner, robot: Robot, start: np.ndarray) -> None:
     """Asks the planner for its first command at the start and refuses, naming the planner, one that
     is not a (B, m) array of numbers, before any simulation (instead of failing deep in a torque
-    layer or the integrator). A non-finite command is the simulation's to report: it diverges."""
-    internal = planner.initial_internal(start)
+    layer or the integrator), and initial internal states that are not (B, internal_dim). A
+    non-finite command is the simulation's to report: it diverges. The planner gets copies."""
+    internal = initial_internal(planner, start)
     name = type(planner).__name__
     try:
-        u = planner.command(0.0, start, internal)
+        u = planner.command(0.0, start.copy(), internal.copy())
     except Exception as e:  # a planner that cannot even be called on (B, n) configurations
         raise ValueError(f"planner {name}.command(t, q, internal) failed on (B, n) = {start.shape} "
                          f"configurations: {type(e).__name__}: {e}") from None
@@ -157,20 +166,28 @@ def check_command(planner: Planner, robot: Robot, start: np.ndarray) -> None:
 class SampleAndHold:
     """The planner on physics: sampled once a period at the state reached, its command held over the
     period, its rate the backward difference of successive samples, its internal states integrated
-    with forward Euler at that rate."""
+    with forward Euler at that rate.
+
+    The planner gets copies of the configuration and of its internal states (one that edits them in
+    place runs as one that does not), and each output is checked for its shape (one line naming the
+    planner and the method, not a numpy error in the torque layer)."""
 
     def reset(self, planner: Planner, q: np.ndarray) -> None:
-        self.internal = planner.initial_internal(q)
+        self.internal = initial_internal(planner, q)
         self.u_cmd = None
 
     def sample(self, planner: Planner, t: float, q: np.ndarray, period: float | None) -> np.ndarray:
         """Samples the planner at (B, n) q at time t; returns the (B, m) command held from t on."""
         if period is not None:
             self.internal = self.internal + period * self.internal_rate
-        u = planner.command(t, q, self.internal)
+        u = planner.command(t, q.copy(), self.internal.copy())
+        if self.u_cmd is not None:  # the first is check_command's to judge; later ones keep its shape
+            check_planner_output(planner, "command", u, self.u_cmd.shape, meaning="(B, m)", t=t)
         self.u_rate = np.zeros_like(u) if period is None else (u - self.u_cmd) / period
         self.u_cmd = u
-        self.internal_rate = planner.internal_rate(t, q, self.internal)
+        rate = planner.internal_rate(t, q.copy(), self.internal.copy())
+        self.internal_rate = check_planner_output(planner, "internal_rate", rate, self.internal.shape,
+                                                  meaning="(B, internal_dim)", t=t)
         return u
 
 
@@ -208,12 +225,13 @@ class IdealPlant:
         self.q = start.copy()
         if self.prescribed is not None:  # on the reference exactly (the start is within 1e-12 of it)
             self.q = self.prescribed.configuration(0.0, start[:, self.prescribed.free])
-        self.internal = planner.initial_internal(start)
+        self.internal = initial_internal(planner, start)
         rates = robot.joint_angle_rate(start, np.zeros((len(start), robot.m)))
         self.joint_angle = np.zeros_like(rates)
         self._ode = closed_loop(planner, robot.rate, q0=self.q, internal0=self.internal,
                                 extra=robot.joint_angle_rate, extra0=self.joint_angle, prescribed=self.prescribed,
-                                label="ideal plant", horizon=self.horizon, rtol=self.rtol, atol=self.atol)
+                                label="ideal plant", horizon=self.horizon, rtol=self.rtol, atol=self.atol,
+                                inputs=robot.m)
         return self._sample(planner)
 
     def advance(self, planner: Planner, t1: float) -> Sample:
@@ -230,7 +248,7 @@ class IdealPlant:
 
     def _sample(self, planner: Planner) -> Sample:
         robot, q = self.robot, self.q
-        u = command_each(planner, self.t, q, self.internal)
+        u = command_each(planner, self.t, q, self.internal, inputs=robot.m)
         rates = robot.joint_rate_cmd(u)
         batch, k = len(q), robot.channels
         q_ref = None if self.prescribed is None else q[:, self.prescribed.coordinates]

@@ -9,7 +9,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from controllers.base import Planner
+from controllers.base import Planner, check_planner_output
 from nhsim.floors import Floor, floor_values, friction_under, parse_floor
 from nhsim.edits import (ModelEdits, apply_wheel_radius_error, chassis_values, check_motor, check_wheel_radius_error,
                          motor_values)
@@ -239,7 +239,7 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     """
     core = core_trajectory(one, one_ideal)
     one, one_ideal = robot.named(one), robot.named(one_ideal)
-    reference = planner.reference(one["t"])
+    reference = check_reference(planner, one["t"])
     metrics = run_header(spec, values, plant=plant, friction=robot.floor_friction(), t=one["t"], dt=dt,
                          period=period,
                          model_values={**robot.model_values(), **chassis_values(robot.model, robot.roles),
@@ -272,6 +272,18 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+def check_reference(planner: Planner, t: np.ndarray) -> np.ndarray | None:
+    """The planner's reference poses (N, 3) at the record's times (N,) (given a copy), or None.
+
+    Raises:
+      ValueError: one line naming the planner, the shape got and the shape expected.
+    """
+    reference = planner.reference(t.copy())
+    if reference is None:
+        return None
+    return check_planner_output(planner, "reference", reference, (len(t), 3), meaning="(N, 3)")
 
 
 def slope_metrics(robot: Robot, slope) -> dict[str, Any]:

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import nhsim
+from controllers import Planner
 from nhsim.params import Param, parse_number
 
 
@@ -129,3 +130,114 @@ def test_a_floor_that_is_no_floor_is_refused_in_one_line(floor):
     """floor=5 failed with TypeError: 'int' object is not iterable."""
     with pytest.raises(ValueError, match=r"^floor must be a nhsim.floors.Floor, or its items as strings"):
         nhsim.run("ddr-flatness", tf=1.0, floor=floor)
+
+
+# -- 1: a planner that edits its arguments in place -----------------------------------------------
+
+GOAL = np.array([1.0, 0.5])
+
+
+class Tidy(Planner):
+    """u = (0.3 - 0.1 |e|, 0.5 + 0.1 xi), xi' = -xi + e_y: reads its arguments only."""
+
+    internal_dim = 1
+
+    def initial_internal(self, pose):
+        return np.full((len(pose), 1), 0.2)
+
+    def command(self, t, pose, internal):
+        e = pose[:, :2] - GOAL
+        return np.stack([0.3 - 0.1 * np.hypot(e[:, 0], e[:, 1]), 0.5 + 0.1 * internal[:, 0]], axis=1)
+
+    def internal_rate(self, t, pose, internal):
+        return -internal + (pose[:, 1:2] - GOAL[1])
+
+
+class Scribbler(Tidy):
+    """The same law, computed the numpy way that edits the caller's arrays in place."""
+
+    def initial_internal(self, pose):
+        out = np.full((len(pose), 1), 0.2)
+        pose += 100.0  # edits the start it was handed
+        return out
+
+    def command(self, t, pose, internal):
+        e = pose[:, :2]
+        e -= GOAL  # in place: pose itself now holds the error
+        u = np.stack([0.3 - 0.1 * np.hypot(e[:, 0], e[:, 1]), 0.5 + 0.1 * internal[:, 0]], axis=1)
+        internal *= 7.0
+        return u
+
+    def internal_rate(self, t, pose, internal):
+        rate = -internal + (pose[:, 1:2] - GOAL[1])
+        pose[:] = np.nan
+        internal[:] = np.nan
+        return rate
+
+    def reference(self, t):
+        t -= 1.0
+        return None
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+def test_a_planner_that_edits_its_arguments_in_place_runs_as_one_that_does_not(plant):
+    """`e = pose[:, :2]; e -= goal` moved the ideal integrator's state (1880 m of drift in the review)
+    and the recorded pose: both plants now hand the planner copies, so the runs are equal bit for bit."""
+    kw = dict(duration=2.0, plant=plant)
+    tidy, scribbled = nhsim.run(Tidy(), **kw), nhsim.run(Scribbler(), **kw)
+    assert np.isfinite(scribbled.trajectory["q"]).all()
+    for key in ("t", "q", "q_ideal", "u_cmd", "qpos"):
+        np.testing.assert_array_equal(scribbled.trajectory[key], tidy.trajectory[key], err_msg=key)
+    assert scribbled.metrics["drift_final_m"] == tidy.metrics["drift_final_m"]
+
+
+# -- 25: planner outputs whose shape is wrong after t = 0 -----------------------------------------
+
+class LateWide(Planner):
+    """A (B, 2) command until t = 0.5 s, then (B, 3)."""
+
+    def command(self, t, pose, internal):
+        return np.full((len(pose), 2 if t < 0.5 else 3), 0.1)
+
+
+class WrongInternal(Planner):
+    internal_dim = 2
+
+    def initial_internal(self, pose):
+        return np.zeros((len(pose), 3))
+
+    def command(self, t, pose, internal):
+        return np.full((len(pose), 2), 0.1)
+
+
+class WrongRate(WrongInternal):
+    def initial_internal(self, pose):
+        return np.zeros((len(pose), 2))
+
+    def internal_rate(self, t, pose, internal):
+        return np.zeros((len(pose), 1))
+
+
+class WrongReference(Planner):
+    def command(self, t, pose, internal):
+        return np.full((len(pose), 2), 0.1)
+
+    def reference(self, t):
+        return np.zeros((len(t), 2))
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+@pytest.mark.parametrize("planner, words", [
+    (LateWide(), r"^planner LateWide.command returned ndarray of shape \(1, 3\) at t=0\.5\d* s; it must return a "
+                 r"\(B, m\) = \(1, 2\) array of numbers$"),
+    (WrongInternal(), r"^planner WrongInternal.initial_internal returned ndarray of shape \(1, 3\); it must return a "
+                      r"\(B, internal_dim\) = \(1, 2\) array of numbers$"),
+    (WrongRate(), r"^planner WrongRate.internal_rate returned ndarray of shape \(1, 1\) at t=0 s; it must return a "
+                  r"\(B, internal_dim\) = \(1, 2\) array of numbers$"),
+    (WrongReference(), r"^planner WrongReference.reference returned ndarray of shape \(101, 2\); it must return a "
+                       r"\(N, 3\) = \(101, 3\) array of numbers$"),
+])
+def test_a_planner_output_of_the_wrong_shape_is_named_with_both_shapes(planner, words, plant):
+    """They were bare numpy errors ("operands could not be broadcast together with shapes (1,3) (1,2)")."""
+    with pytest.raises(ValueError, match=words):
+        nhsim.run(planner, duration=1.0, plant=plant)
