@@ -23,7 +23,7 @@ import dataclasses
 import json
 import math
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -33,8 +33,8 @@ if TYPE_CHECKING:  # MuJoCo is imported where it is used: building the CLI parse
     from nhsim.mjcf_ddr import DDRDescription
 
 __all__ = ["Finding", "ContactReading", "CreepTest", "TorqueStep", "Report", "diagnose", "format_report",
-           "add_parser", "check_timestep", "planned_steps", "CREEP_LIMIT", "EQ_14_31_TOL", "MAX_STEPS",
-           "MAX_TIMESTEP"]
+           "add_parser", "check_timestep", "planned_steps", "at_rest", "read_contacts", "wheel_friction",
+           "CREEP_LIMIT", "EQ_14_31_TOL", "MAX_STEPS", "MAX_TIMESTEP"]
 
 SETTLE_S = 0.3  # s of zero ctrl before anything is measured
 REST_SPEED = 0.01  # m/s: the base is at rest below this after settling
@@ -231,13 +231,19 @@ def _geom(model: mujoco.MjModel, g: int) -> str:
     return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom #{g}"
 
 
-def _settle(model: mujoco.MjModel, desc: DDRDescription) -> tuple[mujoco.MjData, float]:
-    """(data at rest, base speed) after SETTLE_S of zero ctrl from qpos0."""
+def at_rest(model: mujoco.MjModel) -> mujoco.MjData:
+    """The model's data after SETTLE_S of zero ctrl from qpos0 (what every reading at rest reads)."""
     import mujoco
 
     data = mujoco.MjData(model)
     for _ in range(max(1, round(SETTLE_S / model.opt.timestep))):
         mujoco.mj_step(model, data)
+    return data
+
+
+def _settle(model: mujoco.MjModel, desc: DDRDescription) -> tuple[mujoco.MjData, float]:
+    """(data at rest, base speed) after SETTLE_S of zero ctrl from qpos0."""
+    data = at_rest(model)
     lin = data.qvel[desc.base_dofadr:desc.base_dofadr + 3]
     return data, float(np.linalg.norm(lin))
 
@@ -256,10 +262,24 @@ def _decided_by(model: mujoco.MjModel, g1: int, g2: int) -> str:
 
 
 def _contacts(model: mujoco.MjModel, data: mujoco.MjData, desc: DDRDescription) -> tuple[ContactReading, ...]:
+    roles = {b: role for role, ids in zip(("right wheel", "left wheel"), desc.wheel_body_ids) for b in ids}
+    return read_contacts(model, data, robot_bodies=desc.robot_body_ids, roles=roles)
+
+
+def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, *, robot_bodies: Iterable[int],
+                  roles: Mapping[int, str]) -> tuple[ContactReading, ...]:
+    """The robot-to-world contacts in ``data``, with the friction, condim and solref in effect
+    after MuJoCo's mixing (read from ``data.contact``), sorted by role and geom.
+
+    Args:
+      model: The compiled model.
+      data: Its data after a collision pass (e.g. :func:`at_rest`).
+      robot_bodies: The robot's body ids; a contact between two of them, or two others, is skipped.
+      roles: Body id -> role ("right wheel", ...); other robot bodies are "caster".
+    """
     import mujoco
 
-    robot = set(desc.robot_body_ids)
-    roles = {b: role for role, ids in zip(("right wheel", "left wheel"), desc.wheel_body_ids) for b in ids}
+    robot = set(robot_bodies)
     out, force = [], np.zeros(6)
     for i in range(data.ncon):
         c = data.contact[i]
@@ -273,6 +293,33 @@ def _contacts(model: mujoco.MjModel, data: mujoco.MjData, desc: DDRDescription) 
             dim=int(c.dim), friction=tuple(float(x) for x in c.friction), solref=tuple(float(x) for x in c.solref),
             normal_force=float(force[0]), penetration=float(-c.dist), decided_by=_decided_by(model, g1, g2)))
     return tuple(sorted(out, key=lambda k: (k.role, k.geom)))
+
+
+def wheel_friction(model: mujoco.MjModel, *, floor: str, wheel_geoms: Sequence[str]) -> tuple[float | None, ...]:
+    """The sliding friction in effect between each wheel geom and the floor, as the doctor reads it.
+
+    The model is let settle as :func:`diagnose` does (:func:`at_rest`) and each wheel geom's
+    contacts with the floor geom are read from ``data.contact`` (:func:`read_contacts`): the
+    friction MuJoCo uses there, after ``<pair>``, ``priority`` and ``fricmix`` decided it.
+
+    Args:
+      model: The compiled model; it is not modified.
+      floor: The floor geom's name.
+      wheel_geoms: The wheels' collision geoms' names.
+
+    Returns:
+      One value per wheel geom, in order; None for a geom that does not touch the floor at rest.
+    """
+    ids = [model.geom(name).id for name in wheel_geoms]
+    roots = {int(model.body_rootid[model.geom_bodyid[g]]) for g in ids}
+    robot = [b for b in range(model.nbody) if int(model.body_rootid[b]) in roots and b != 0]
+    names = {_geom(model, g): name for g, name in zip(ids, wheel_geoms)}
+    floor_name = _geom(model, model.geom(floor).id)
+    found: dict[str, float] = {}
+    for k in read_contacts(model, at_rest(model), robot_bodies=robot, roles={}):
+        if k.other == floor_name and k.geom in names:
+            found.setdefault(names[k.geom], k.friction[0])
+    return tuple(found.get(name) for name in wheel_geoms)
 
 
 class _Wheels:

@@ -19,7 +19,8 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-__all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values"]
+__all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values",
+           "without_mats", "MAT_PREFIX"]
 
 MAT = 0.001  # m: a patch's thickness
 # m: the farthest a patch's edge may lie from the origin. A mat is a box as large as the patch, and
@@ -28,6 +29,7 @@ MAT = 0.001  # m: a patch's thickness
 # 0.06 at 1e11, and at 1e13 the wheels no longer touch the mat at all (while metrics, which test
 # the wheels' positions, say they are on it).
 MAX_EXTENT = 1e4
+MAT_PREFIX = "floor_patch_"  # a patch's mat geom is named MAT_PREFIX + its index
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +115,7 @@ def apply_floor(spec: mujoco.MjSpec, floor: Floor, *, floor_geom: str | None, wh
         raise ValueError(f"the {robot} has no floor: --floor applies to robots on one")
     base = spec.geom(floor_geom)
     for i, p in enumerate(floor.patches):
-        name = f"floor_patch_{i}"
+        name = f"{MAT_PREFIX}{i}"
         mat = spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
                                       size=[(p.x1 - p.x0) / 2, (p.y1 - p.y0) / 2, MAT / 2],
                                       pos=[(p.x0 + p.x1) / 2, (p.y0 + p.y1) / 2, MAT / 2])
@@ -127,12 +129,29 @@ def apply_floor(spec: mujoco.MjSpec, floor: Floor, *, floor_geom: str | None, wh
         spec.option.gravity = floor.slope.gravity(float(np.linalg.norm(spec.option.gravity)))
 
 
-def friction_under(floor: Floor, base: float, xy: np.ndarray) -> np.ndarray:
+def friction_under(floor: Floor, base, xy: np.ndarray) -> np.ndarray:
     """The friction coefficient at points (..., 2) (m): a patch's where one holds the point, else the
-    floor's ``base``."""
-    out = np.full(xy.shape[:-1], float(base))
+    floor's ``base``: a number, or one per wheel (the points' second-to-last axis; None as NaN), as
+    :meth:`nhsim.robots.Robot.floor_friction` gives it."""
+    if np.ndim(base) == 0:
+        out = np.full(xy.shape[:-1], float(base))
+    else:
+        out = np.array(np.broadcast_to(np.array(base, dtype=float), xy.shape[:-1]))
     for p in floor.patches:
         out[p.contains(xy)] = p.mu
+    return out
+
+
+def without_mats(model: mujoco.MjModel) -> mujoco.MjModel:
+    """The model with its patch mats lowered 1 m under the floor, a copy (the model itself if it has
+    none): what the wheels touch at rest is then the floor itself, wherever the robot starts."""
+    import copy
+
+    mats = [g for g in range(model.ngeom) if (model.geom(g).name or "").startswith(MAT_PREFIX)]
+    if not mats:
+        return model
+    out = copy.deepcopy(model)
+    out.geom_pos[mats, 2] -= 1.0
     return out
 
 

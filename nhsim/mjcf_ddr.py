@@ -578,7 +578,11 @@ def _tendons(model: mujoco.MjModel, acts: list[int]) -> tuple[str, ...]:
 
 
 def _floor(model: mujoco.MjModel, robot: set[int], wheel_bodies: set[int]) -> str | None:
-    """The geom the wheels touch most after SETTLE_S of zero ctrl from qpos0, or None."""
+    """The geom the wheels touch most after SETTLE_S of zero ctrl from qpos0, or None; nhsim's
+    friction patch mats (``--floor patch=...``) are not floors: they are set aside first."""
+    from nhsim.floors import without_mats
+
+    model = without_mats(model)
     data = mujoco.MjData(model)
     for _ in range(max(1, round(SETTLE_S / model.opt.timestep))):
         mujoco.mj_step(model, data)

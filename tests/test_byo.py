@@ -151,3 +151,56 @@ def test_cli_runs_and_sweeps_a_users_ddr_and_refuses_what_cannot_work(tmp_path):
         bad = cli("run", "ddr-flatness", *args, "--out", str(tmp_path / "bad"), cwd=tmp_path)
         assert bad.returncode == 2 and words in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
         assert not (tmp_path / "bad").exists()
+
+
+def _tendon_variant(tmp_path, name: str, edit) -> Path:
+    spec = mujoco.MjSpec.from_file(str(TENDON[0]))
+    edit(spec)
+    path = tmp_path / f"{name}.xml"
+    path.write_text(spec.to_xml())
+    return path
+
+
+def _contact_friction(model: mujoco.MjModel, geoms) -> list[float]:
+    """MuJoCo's own friction at each wheel geom's contact, after 0.3 s at rest: the independent check."""
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=150)
+    ids = [model.geom(n).id for n in geoms]
+    return [next(float(c.friction[0]) for c in data.contact if g in (int(c.geom1), int(c.geom2))) for g in ids]
+
+
+def test_metrics_report_the_friction_in_effect_at_the_users_wheels(tmp_path):
+    """Issue 22, defect 2: metrics.json reported the floor geom's own friction (0.9) where MuJoCo's
+    mixing put another at the wheels. Without the ground's priority, the wheels' 1.0 wins (the
+    element-wise maximum); with one wheel outranking the ground, each wheel has its own: a list,
+    right then left. A run starting on a friction patch reads the ground's, not the mat's."""
+    no_priority = _tendon_variant(tmp_path, "no_priority", lambda s: setattr(s.geom("ground"), "priority", 0))
+    r = DifferentialDrive.from_mjcf(no_priority, wheels=TENDON[1])
+    assert r.model.geom("ground").friction[0] == 0.9 and _contact_friction(r.model, r.roles.wheel_geoms) == [1.0, 1.0]
+    metrics = nhsim.run("ddr-flatness", robot=r, duration=0.2).metrics
+    assert metrics["friction"] == 1.0
+    one_wheel = _tendon_variant(tmp_path, "one_wheel", lambda s: setattr(s.geom("contact_r"), "priority", 2))
+    r = DifferentialDrive.from_mjcf(one_wheel, wheels=TENDON[1])
+    assert _contact_friction(r.model, r.roles.wheel_geoms) == [1.0, 0.9]
+    assert nhsim.run("ddr-flatness", robot=r, duration=0.2).metrics["friction"] == [1.0, 0.9]
+    on_patch = nhsim.run("ddr-flatness", robot=robot(TENDON), duration=0.2, floor=("patch=-20,-20,20,20,0.3",))
+    assert on_patch.metrics["friction"] == 0.9 and on_patch.metrics["robot_model"]["floor_geom"] == "ground"
+    assert set(np.unique(on_patch.trajectory["wheel_friction"])) == {0.3}
+
+
+@pytest.mark.parametrize("name", ["ddr", "car", "disk"])
+def test_builtin_robots_report_the_floor_friction_as_before(name):
+    """nhsim's own robots' floors outrank their wheels: the friction in effect is the floor geom's,
+    bit for bit, as metrics.json always reported it, with and without an edit or a patch under them."""
+    from nhsim.models import load_model
+    from nhsim.robots import describe
+
+    from nhsim.doctor import wheel_friction
+
+    for model in (load_model(name), load_model(name, friction=0.3)):
+        r = describe(name, model)
+        assert r.floor_friction() == float(model.geom("floor").friction[0])
+        # The shortcut (the floor outranks the wheels) is what MuJoCo's contacts carry.
+        assert set(wheel_friction(model, floor="floor", wheel_geoms=r.roles.wheel_geoms)) == {r.floor_friction()}
+    assert nhsim.run(f"{name}-sinusoid" if name != "ddr" else "ddr-flatness", duration=0.1,
+                     floor=("patch=-1,-1,1,1,0.2",)).metrics["friction"] == 1.0

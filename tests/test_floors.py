@@ -68,6 +68,9 @@ def test_friction_under_points():
     floor = Floor(patches=(Patch(0, 0, 1, 1, 0.1), Patch(2, 0, 3, 1, 0.3)))
     xy = np.array([[0.5, 0.5], [2.5, 0.5], [1.5, 0.5], [-1, 0]])
     np.testing.assert_array_equal(friction_under(floor, 0.9, xy), [0.1, 0.3, 0.9, 0.9])
+    # A floor friction per wheel (a user's wheels of different priorities): broadcast over the wheels.
+    wheels = np.array([[[0.5, 0.5], [1.5, 0.5]], [[5, 5], [2.5, 0.5]]])  # (N, wheels, 2)
+    np.testing.assert_array_equal(friction_under(floor, [1.0, None], wheels), [[0.1, np.nan], [1.0, 0.3]])
 
 
 @pytest.mark.parametrize("args,message", [

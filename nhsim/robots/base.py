@@ -356,9 +356,46 @@ class Robot(abc.ABC):
         """(n,) the start configuration from a scenario's resolved values."""
         return np.asarray(values["start"], dtype=float)
 
-    def floor_friction(self) -> float | None:
-        """The floor's sliding friction in the compiled model, or None without a floor."""
-        return None if self.roles.floor is None else float(self.model.geom(self.roles.floor).friction[0])
+    def floor_friction(self) -> float | list[float | None] | None:
+        """The sliding friction in effect at the wheels' contacts with the floor, or None without a floor.
+
+        MuJoCo mixes two geoms' friction: a ``<pair>`` decides, else the higher ``priority``, else
+        ``fricmix`` (the element-wise maximum by default), so it may differ from the floor geom's
+        own. Where the floor outranks every wheel (nhsim's robots; see
+        :func:`nhsim.edits.friction_geoms`) it is the floor geom's. Otherwise it is read as ``nhsim
+        doctor`` reads it (:func:`nhsim.doctor.wheel_friction`): the model (friction patches aside,
+        :func:`nhsim.floors.without_mats`) settles at rest, and each wheel geom's contact with the
+        floor gives the friction MuJoCo mixed there.
+
+        Returns:
+          One number when every wheel geom touching the floor has the same; where they differ, a
+          list with one entry per ``roles.wheel_geoms`` (None for a geom not touching the floor at
+          rest); the floor geom's own friction when no wheel touches it at rest. None without a floor.
+        """
+        if self.roles.floor is None:
+            return None
+        from nhsim.edits import friction_geoms
+
+        try:
+            decides = friction_geoms(self.model, self.roles)
+        except ValueError:  # a <pair>, or wheels of different priorities: MuJoCo's contacts tell
+            decides = ()
+        if decides == (self.roles.floor,):
+            return float(self.model.geom(self.roles.floor).friction[0])
+        cached = self.__dict__.get("_floor_friction")
+        if cached is not None and cached[0] is self.model:
+            return cached[1]
+        from nhsim.doctor import wheel_friction
+        from nhsim.floors import without_mats
+
+        values = wheel_friction(without_mats(self.model), floor=self.roles.floor, wheel_geoms=self.roles.wheel_geoms)
+        touching = {v for v in values if v is not None}
+        if not touching:
+            out = float(self.model.geom(self.roles.floor).friction[0])
+        else:
+            out = touching.pop() if len(touching) == 1 else list(values)
+        self.__dict__["_floor_friction"] = (self.model, out)
+        return out
 
     def model_values(self) -> dict[str, float]:
         """The model parameters ``mass`` and ``damping`` set, as compiled: total mass (kg), the
