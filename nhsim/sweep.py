@@ -57,6 +57,7 @@ import numpy as np
 from nhsim.edits import MODEL_PARAMS, ModelEdits, check_model_value, friction_geoms
 from nhsim.errors import quiet_simulation
 from nhsim.floors import parse_floor
+from nhsim.folders import check_output_folder
 from nhsim.loop import (check_duration, check_timing, check_work, first_robot, planner_period, sample_times,
                         simulate)
 from nhsim.models import load_model, load_spec, scene_path
@@ -971,7 +972,8 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
       A :class:`SweepResult`.
 
     Raises:
-      ValueError: a bad argument, or ``out`` holds another sweep.
+      ValueError: a bad argument, or ``out`` holds another sweep or a run (metrics.json,
+        trajectory.npz: :func:`nhsim.folders.check_output_folder`).
     """
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose one of: {', '.join(EXECUTORS)}")
@@ -982,6 +984,8 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
     check_grid_work(grid, batch=batch)
+    if out is not None:
+        check_output_folder(out, command="sweep")  # a run's folder is no sweep's
     folder = None if out is None else _Folder(check_writable(out), grid)
     with contextlib.ExitStack() as stack:
         if executor == "ray":
