@@ -70,7 +70,8 @@ from nhsim.runner import run, run_result
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
-__all__ = ["Axis", "Grid", "SweepResult", "parse_axis", "sweep", "run_points", "EXECUTORS", "PLANTS"]
+__all__ = ["Axis", "Grid", "SweepResult", "parse_axis", "sweep", "run_points", "check_grid_models", "EXECUTORS",
+           "PLANTS"]
 
 EXECUTORS = ("local", "ray")
 PLANTS = ("mujoco", "ideal")
@@ -425,6 +426,29 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
             worst = (duration, period)
     check_work(duration=worst[0], period=worst[1], robots=robots,
                what=f"{grid.scenario} sweep" + (f" (batches of {robots})" if robots > 1 else ""))
+
+
+def check_grid_models(grid: Grid) -> None:
+    """Compiles the model of each distinct set of model parameters of the grid (``friction``,
+    ``mass``, ``damping``, ``com_offset`` as its points set them), before anything is written: a
+    value MuJoCo's compiler refuses (a chassis mass below mjMINVAL) is refused here in one line,
+    not by the point's run after the sweep's folder exists.
+
+    Raises:
+      ValueError: one line naming the values and MuJoCo's reason.
+    """
+    axes = [a for a in grid.axes if a.model]
+    if not axes:
+        return
+    robot = base_robot(grid)
+    for values in itertools.product(*(a.values for a in axes)):
+        edits = dict(zip((a.name for a in axes), values))
+        try:
+            ModelEdits(**edits).apply_spec(robot.roles, robot.source_spec()).compile()
+        except ValueError as e:  # MuJoCo's compiler (its message is several lines), or nhsim's edits
+            given = ", ".join(f"{name}={value!r}" for name, value in edits.items())
+            reason = "; ".join(line.strip() for line in str(e).splitlines() if line.strip())
+            raise ValueError(f"--param {given}: the model cannot be compiled with it ({reason})") from None
 
 
 def _group_key(grid: Grid, index: int) -> str:
@@ -984,6 +1008,7 @@ def sweep(grid: Grid, *, out: str | os.PathLike | None = None, batch: int = 256,
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch must be a whole number >= 1, got {batch!r}")
     check_grid_work(grid, batch=batch)
+    check_grid_models(grid)
     if out is not None:
         check_output_folder(out, command="sweep")  # a run's folder is no sweep's
     folder = None if out is None else _Folder(check_writable(out), grid)

@@ -58,3 +58,30 @@ def test_the_folder_check_lets_each_command_into_its_own_kind_only(tmp_path):
         with pytest.raises(ValueError, match=f"holds a {kind} .*nhsim {command} would mix") as e:
             check_output_folder(folder, command=command)
         assert "\n" not in str(e.value)
+
+
+# -- 15: model edits that do not compile ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+def test_a_mass_the_compiler_refuses_is_refused_before_the_folder_exists(tmp_path, capsys, plant):
+    """`--param mass=1e-300,1` printed MuJoCo's two-line compile error after sweep.json and its
+    lock were written: every point's edits are compiled first, and the refusal is one line."""
+    out = tmp_path / "X"
+    err = refused(capsys, ["sweep", "ddr-flatness", "--param", "mass=1e-300,1", "--param", "damping=0.1,0.2",
+                           "--set", "tf=1", "--plant", plant, "--no-progress", "--out", str(out)],
+                  "--param mass=1e-300, damping=0.1: the model cannot be compiled with it")
+    assert "mjMINVAL" in err
+    assert not out.exists()
+
+
+def test_compiling_each_points_edits_accepts_what_compiles(tmp_path):
+    """The check compiles every distinct combination (here 3 x 2) and passes a grid that compiles."""
+    from nhsim.scenarios import get_scenario
+    from nhsim.sweep import Grid, check_grid_models, parse_axis
+
+    s = get_scenario("ddr-flatness")
+    check_grid_models(Grid("ddr-flatness", (parse_axis("mass=1e-6,1,100", s), parse_axis("com_offset=-0.1,0.1", s),
+                                            parse_axis("tf=1,2", s))))
+    with pytest.raises(ValueError, match=r"mass=1e-300, com_offset=-0.1: the model cannot"):
+        check_grid_models(Grid("ddr-flatness", (parse_axis("mass=1,1e-300", s), parse_axis("com_offset=-0.1,0.1", s))))
