@@ -9,9 +9,10 @@ in the run's new folder; the child draws plot.png beside it. The figure is the s
 the parent (the same function on the same arrays; tested byte for byte).
 
 Whatever goes wrong on the worker's side (no ``fork`` on this platform, other threads running,
-the child gone or not answering in :data:`TIMEOUT_S`), :meth:`PlotWorker.draw` returns False and
-the parent draws plot.png itself. The child ignores Ctrl-C (the parent handles it) and exits when
-the parent closes its end, however the parent ends.
+the child gone, stopped (SIGSTOP) or not answering in :data:`TIMEOUT_S`), :meth:`PlotWorker.draw`
+returns False, the child is killed, and the parent draws plot.png itself. The child ignores
+Ctrl-C (the parent handles it) and exits when the parent closes its end, however the parent
+ends; the parent never waits for it longer than :data:`EXIT_S` once its work is done.
 """
 
 from __future__ import annotations
@@ -21,12 +22,15 @@ import pickle
 import select
 import signal
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PlotWorker", "TIMEOUT_S"]
+__all__ = ["PlotWorker", "TIMEOUT_S", "EXIT_S"]
 
-TIMEOUT_S = 120.0  # longest wait for the child's plot.png (s)
+TIMEOUT_S = 30.0  # longest wait for the child's plot.png (s); its import and drawing take 1-3 s
+EXIT_S = 5.0  # longest wait for the child to exit once it has nothing to do (s); then it is killed
+_POLL_S = 0.05  # how often a wait looks whether the child was stopped or has exited (s)
 _MAX_JOB = 60_000  # bytes: a job fits a pipe's buffer, so sending it never blocks
 
 
@@ -59,6 +63,7 @@ class PlotWorker:
         os.close(jobs_r)
         os.close(done_w)
         self.pid, self.jobs, self.done = pid, jobs_w, done_r
+        self._reaped = False
 
     def draw(self, metrics: dict[str, Any], plotter, trajectory: Path, out: Path) -> bool:
         """Has the child draw plot.png at ``out`` from ``metrics`` and the arrays in ``trajectory``
@@ -80,30 +85,66 @@ class PlotWorker:
                 os.write(self.jobs, job)
                 os.close(self.jobs)
                 self.jobs = None
-                ready, _, _ = select.select([self.done], [], [], TIMEOUT_S)
-                ok = bool(ready) and os.read(self.done, 2) == b"ok"
+                ok = self._answer(TIMEOUT_S) == b"ok"
             except OSError:
                 ok = False
         self.close(kill=not ok)
         return ok
 
+    def _gone_or_stopped(self) -> bool:
+        """True if the child has exited (it is then reaped) or is stopped (SIGSTOP, SIGTSTP)."""
+        try:
+            pid, status = os.waitpid(self.pid, os.WNOHANG | os.WUNTRACED)
+        except ChildProcessError:
+            self._reaped = True
+            return True
+        if pid == 0:
+            return False
+        if os.WIFSTOPPED(status):
+            return True
+        self._reaped = True
+        return True
+
+    def _answer(self, timeout: float) -> bytes:
+        """The child's answer (b"ok"), or b"" if it is gone, stopped or silent for ``timeout`` seconds."""
+        end = time.monotonic() + timeout
+        while True:
+            ready, _, _ = select.select([self.done], [], [], min(_POLL_S * 4, max(0.0, end - time.monotonic())))
+            if ready:
+                return os.read(self.done, 2)
+            if self._gone_or_stopped() or time.monotonic() >= end:
+                # One more look: it may have answered just before it exited.
+                ready, _, _ = select.select([self.done], [], [], 0)
+                return os.read(self.done, 2) if ready else b""
+
     def close(self, *, kill: bool = False) -> None:
-        """Ends the child (it exits on the closed pipe; ``kill`` stops it at once) and reaps it."""
+        """Ends the child (it exits on the closed pipe; ``kill`` stops it at once) and reaps it.
+
+        A child that is stopped, or still running :data:`EXIT_S` after its pipes are closed, is
+        killed: closing never blocks on it.
+        """
         if self.pid is None:
             return
-        if kill:
-            try:
-                os.kill(self.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
         for fd in (self.jobs, self.done):
             if fd is not None:
                 os.close(fd)
-        try:
-            os.waitpid(self.pid, 0)
-        except ChildProcessError:
-            pass
+        if not self._reaped and not kill:
+            end = time.monotonic() + EXIT_S
+            while not self._gone_or_stopped() and time.monotonic() < end:
+                time.sleep(_POLL_S)
+            kill = not self._reaped
+        if not self._reaped:
+            if kill:
+                try:
+                    os.kill(self.pid, signal.SIGKILL)  # a stopped process dies of SIGKILL too
+                except ProcessLookupError:
+                    pass
+            try:
+                os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
         self.pid = self.jobs = self.done = None
+        self._reaped = True
 
     def __enter__(self) -> "PlotWorker":
         return self

@@ -106,3 +106,81 @@ def assert_group_gone(pgid: int) -> None:
             return
         time.sleep(0.05)
     raise AssertionError(f"processes of group {pgid} are still running")
+
+
+STOPPED = """
+import os, signal, sys, time
+import nhsim
+import nhsim.plot_worker as plot_worker
+from nhsim.plot_worker import PlotWorker
+
+PARENT = os.getpid()
+
+
+def slow(result, f):  # the child's plotter hangs; the run's own draws
+    if os.getpid() != PARENT:
+        time.sleep(600)
+    from nhsim.plot import plot_run
+    plot_run(result, f)
+
+
+worker = PlotWorker()
+pid = worker.pid
+plotter = None
+if sys.argv[1] == "stopped":
+    os.kill(pid, signal.SIGSTOP)
+else:  # silent: alive, never answering within the (shortened) timeout
+    plot_worker.TIMEOUT_S = 3.0
+    plotter = slow
+result = nhsim.run("ddr-polar", duration=0.5)
+result = type(result)(metrics=result.metrics, trajectory=result.trajectory, plotter=plotter)
+start = time.monotonic()
+answers = []
+result.save(sys.argv[2], draw_plot=lambda *job: answers.append(worker.draw(*job)) or answers[-1])
+waited = time.monotonic() - start
+try:
+    os.kill(pid, 0)
+    gone = False
+except ProcessLookupError:
+    gone = True
+print(answers, round(waited, 1), gone)
+"""
+
+
+def test_a_stopped_or_silent_child_leaves_the_plot_to_the_run_and_is_killed(tmp_path):
+    """A child stopped by SIGSTOP is seen at once; one that is alive but does not answer is given
+    up after TIMEOUT_S. Either way the run draws plot.png itself (the same bytes), the child is
+    killed and reaped, and the save does not wait for it."""
+    for case, most in (("stopped", 15.0), ("silent", 20.0)):
+        out = tmp_path / case
+        done = subprocess.run([sys.executable, "-c", STOPPED, case, str(out)], env=ENV, cwd=REPO, capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        answers, waited, gone = done.stdout.split("] ")[0] + "]", *done.stdout.split("] ")[1].split()
+        assert answers == "[False]" and gone == "True", done.stdout
+        assert float(waited) < most, done.stdout
+        if case == "silent":
+            assert float(waited) >= 3.0, done.stdout
+        assert (out / "plot.png").read_bytes() == drawn_here(out)
+
+
+def test_nhsim_run_with_a_stopped_plot_child_finishes(tmp_path):
+    """The whole command: its plot child stopped as soon as it exists, the run ends as usual."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "nhsim", "run", "ddr-polar", "--duration", "0.5", "--out", str(out)],
+                            env=ENV, cwd=REPO, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    child = None
+    deadline = time.monotonic() + 60
+    while child is None and time.monotonic() < deadline:
+        found = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout
+        child = int(found.split()[0]) if found.split() else None
+        time.sleep(0.01)
+    assert child is not None
+    os.kill(child, signal.SIGSTOP)
+    start = time.monotonic()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert time.monotonic() - start < 30
+    assert (out / "plot.png").read_bytes() == drawn_here(out)
+    assert_group_gone(proc.pid)
