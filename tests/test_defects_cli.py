@@ -1,0 +1,72 @@
+"""Issue 22's bad-input review: output paths (links, empty, too long, mount points, full disks,
+file-size limits), Ctrl-C during a video, a video of too many frames, negative numbers as
+option values, long echoed names, an empty --only, and the progress bar's counts."""
+
+import errno
+import hashlib
+import io
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import nhsim
+import nhsim.figures
+import nhsim.results
+import nhsim.sweep
+from cli_refusal import assert_refused
+from nhsim.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": "0"}
+SHORT = ["ddr-flatness", "--set", "tf=1", "--duration", "0.5"]  # 0.5 s simulated: a run of a second
+
+
+def nhsim_cli(*args, cwd=None, timeout=300, **kwargs):
+    return subprocess.run([sys.executable, "-m", "nhsim", *args], capture_output=True, text=True, cwd=cwd or REPO,
+                          timeout=timeout, env=ENV, **kwargs)
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+def hashes(folder: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fails the test if a run, a sweep point or a figure's run starts."""
+    def boom(*args, **kwargs):
+        raise AssertionError("a simulation started before the input was checked")
+
+    monkeypatch.setattr(nhsim, "run", boom)
+    monkeypatch.setattr(nhsim.sweep, "run_points", boom)
+    monkeypatch.setattr(nhsim.sweep, "ideal_reference", boom)
+    monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
+
+
+# -- 26: the progress bar's counts --------------------------------------------------------------------------
+
+
+def test_counts_are_written_alike_done_and_total():
+    from nhsim.progress import Bar, count_text
+
+    assert count_text(22, 22.0) == "22.0/22.0"
+    assert count_text(1.27, 2.5) == "1.2/2.5"  # rounded down: never more done than is
+    assert count_text(2.0, 2.002) == "2.000/2.002"
+    assert count_text(3.5, 16) == "3/16"  # whole points: a batch in progress moves the bar only
+    stream = io.StringIO()
+    with Bar(2.0, desc="physics", unit="s", enabled=True, stream=stream) as bar:
+        bar.set(2.0)
+    assert "2.0/2.0 s" in stream.getvalue() and "2/2.0" not in stream.getvalue()
