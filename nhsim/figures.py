@@ -491,20 +491,22 @@ def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Ca
 
     Args:
       out: Output folder.
-      only: Names from :data:`FIGURES` to draw (default all).
+      only: Names from :data:`FIGURES` to draw (default None: all; an empty list is refused).
       progress: Called with each file's path once it is written.
       bar: Draw a progress bar on stderr (figures done, rate, time left); None: only on a terminal.
 
     Raises:
-      ValueError: an unknown figure name, an output folder that cannot be written, or one that
-        another ``nhsim figures`` is writing.
+      ValueError: an unknown figure name or none, an output folder that cannot be written, or one
+        that another ``nhsim figures`` is writing.
     """
     import matplotlib.pyplot as plt
 
     from nhsim.progress import Bar
     from nhsim.results import atomic_write, check_writable, folder_lock, remove_strays
 
-    names = list(FIGURES) if not only else list(only)
+    names = list(FIGURES) if only is None else list(only)
+    if not names:
+        raise ValueError(f"only must name at least one figure (None draws them all); known: {', '.join(FIGURES)}")
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
@@ -528,7 +530,10 @@ def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Ca
 
 
 def _handler(args) -> int:
-    only = [s for s in args.only.split(",") if s] if args.only else None
+    only = None if args.only is None else [s.strip() for s in args.only.split(",") if s.strip()]
+    if only is not None and not only:
+        raise ValueError(f"--only takes figure names separated by commas, got {args.only!r}; "
+                         f"known: {', '.join(FIGURES)} (leave --only out for all)")
     if only:
         unknown = [n for n in only if n not in FIGURES]
         if unknown:

@@ -56,6 +56,20 @@ def no_simulation(monkeypatch):
     monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
+# -- 26: an empty --only ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("only", ["", ","])
+def test_figures_only_empty_is_refused(tmp_path, capsys, no_simulation, only):
+    out = tmp_path / "figs"
+    assert main(["figures", "--only", only, "--out", str(out)]) == 2
+    assert "--only takes figure names" in one_line(capsys.readouterr().err)
+    assert not out.exists()
+    with pytest.raises(ValueError, match="at least one figure"):
+        nhsim.figures.make_figures(out, only=[])
+    assert not out.exists()
+
+
 # -- 26: the progress bar's counts --------------------------------------------------------------------------
 
 
