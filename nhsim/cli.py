@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from pathlib import Path
 
@@ -206,21 +207,50 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-# Options whose value may start with "-" (a negative size, refused with its own message, not
-# argparse's "expected one argument"): "--size -640x480" is read as "--size=-640x480".
-_DASH_VALUES = ("--size",)
+# A value that argparse would read as an option because it starts with "-": a negative number in
+# any notation (-5e-2, -.5, -inf) or a comma list of numbers (-0.02,-0.02; -1,0,0), and a --size
+# (-640x480, refused with its own message rather than argparse's "expected one argument").
+_NUMBER = r"[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?|\.\d+(?:e[-+]?\d+)?|inf|infinity|nan)"
+# "-" and a digit (or ".digit") is never an option: a value, checked by the option's own parser;
+# "-inf", "-nan" and lists of them are numbers too.
+_DASH_VALUE = re.compile(rf"-(?:\.?\d.*|(?:inf|infinity|nan)(?:,{_NUMBER})*)", re.IGNORECASE | re.DOTALL)
+_DASH_SIZE = re.compile(r"-[\dx-]+", re.IGNORECASE)
 
 
-def _join_dash_values(argv: list[str]) -> list[str]:
+def _value_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
+    """The options of the subcommand in ``argv`` that take one value (``--out``, not ``--video``)."""
+    options = set()
+    parsers = [parser]
+    for action in parser._actions:  # the subcommand's own parser, where argv names one
+        if isinstance(action, argparse._SubParsersAction):
+            command = next((a for a in argv if not a.startswith("-")), None)
+            if command in action.choices:
+                parsers.append(action.choices[command])
+    for p in parsers:
+        for action in p._actions:
+            if action.option_strings and action.nargs is None:
+                options.update(action.option_strings)
+    return options
+
+
+def _join_dash_values(argv: list[str], parser: argparse.ArgumentParser | None = None) -> list[str]:
+    """``--opt -VALUE`` as ``--opt=-VALUE`` where VALUE is a negative number or a list of numbers
+    (and for ``--size``), for every option of the subcommand that takes one value."""
+    options = _value_options(parser or _parser(), argv)
     out, args = [], list(argv)
     i = 0
     while i < len(args):
-        if args[i] in _DASH_VALUES and i + 1 < len(args) and args[i + 1].startswith("-") \
-                and not args[i + 1].startswith("--") and len(args[i + 1]) > 1 and args[i + 1] != "-h":
-            out.append(f"{args[i]}={args[i + 1]}")
-            i += 2
-            continue
-        out.append(args[i])
+        arg = args[i]
+        if arg == "--":
+            out.extend(args[i:])
+            break
+        if arg in options and i + 1 < len(args):
+            value = args[i + 1]
+            if _DASH_VALUE.fullmatch(value) or (arg == "--size" and _DASH_SIZE.fullmatch(value) and value != "-h"):
+                out.append(f"{arg}={value}")
+                i += 2
+                continue
+        out.append(arg)
         i += 1
     return out
 
@@ -229,7 +259,8 @@ def main(argv: list[str] | None = None) -> int:
     from nhsim.errors import SimulationError, quiet_simulation
 
     try:
-        args = _parser().parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv))
+        parser = _parser()
+        args = parser.parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv, parser))
         with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
             return args.func(args)
     except (_Usage, ValueError) as e:

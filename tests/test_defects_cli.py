@@ -56,6 +56,39 @@ def no_simulation(monkeypatch):
     monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
+# -- 24: negative numbers as option values --------------------------------------------------------------------
+
+
+def test_negative_numbers_and_lists_are_joined_to_their_option():
+    from nhsim.cli import _join_dash_values
+
+    assert _join_dash_values(["run", "x", "--com-offset", "-5e-2", "--wheel-radius-error", "-0.02,-0.02",
+                              "--friction", "-inf", "--size", "-640x480", "--video"]) == [
+        "run", "x", "--com-offset=-5e-2", "--wheel-radius-error=-0.02,-0.02", "--friction=-inf",
+        "--size=-640x480", "--video"]
+    assert _join_dash_values(["analyze", "ddr", "--at", "-1,0,0", "--json"]) == ["analyze", "ddr", "--at=-1,0,0",
+                                                                                 "--json"]
+    # an option that takes no value, an option after an option and "--" are left alone
+    assert _join_dash_values(["run", "x", "--video", "-1"]) == ["run", "x", "--video", "-1"]
+    assert _join_dash_values(["run", "x", "--out", "--video"]) == ["run", "x", "--out", "--video"]
+    assert _join_dash_values(["run", "x", "--", "--out", "-1"]) == ["run", "x", "--", "--out", "-1"]
+
+
+def test_negative_values_in_e_notation_and_lists_reach_the_run(tmp_path):
+    out = tmp_path / "run"
+    done = nhsim_cli("run", *SHORT, "--com-offset", "-5e-2", "--wheel-radius-error", "-0.02,-0.02", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["wheel_radius_error"] == [-0.02, -0.02]
+    assert m["chassis_com_ahead_m"] == pytest.approx(-0.05, abs=1e-9)
+
+
+def test_analyze_at_takes_a_negative_point(capsys):
+    assert main(["analyze", "ddr", "--at", "-1,0,0"]) == 2
+    assert "the point must have 5 coordinates" in one_line(capsys.readouterr().err)
+    assert main(["analyze", "ddr", "--at", "-1,0,0,0,0", "--json"]) == 0
+
+
 # -- 26: an empty --only ------------------------------------------------------------------------------------
 
 
