@@ -255,6 +255,28 @@ def _join_dash_values(argv: list[str], parser: argparse.ArgumentParser | None = 
     return out
 
 
+# Echoed user text in an error (a scenario name, a --set, a path) is cut to this many characters.
+ECHO_LIMIT = 60
+_QUOTED = re.compile(r"'([^'\n]{%d,})'|\"([^\"\n]{%d,})\"" % (ECHO_LIMIT + 1, ECHO_LIMIT + 1))
+_WORD = re.compile(r"\S{%d,}" % (4 * ECHO_LIMIT + 1))
+
+
+def clip_message(message: str) -> str:
+    """An error message with long echoed user text cut short: quoted text beyond :data:`ECHO_LIMIT`
+    characters, and any other run of characters without a space beyond four times that, end in "…"."""
+    def quoted(m: re.Match) -> str:
+        q = "'" if m.group(1) is not None else '"'
+        text = m.group(1) if m.group(1) is not None else m.group(2)
+        return f"{q}{text[:ECHO_LIMIT]}…{q}"
+
+    message = _QUOTED.sub(quoted, message)
+    return _WORD.sub(lambda m: m.group(0)[:4 * ECHO_LIMIT] + "…", message)
+
+
+def _error(message: str) -> None:
+    print(f"nhsim: error: {clip_message(' '.join(str(message).split()))}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     from nhsim.errors import SimulationError, quiet_simulation
 
@@ -264,10 +286,10 @@ def main(argv: list[str] | None = None) -> int:
         with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
             return args.func(args)
     except (_Usage, ValueError) as e:
-        print(f"nhsim: error: {e}", file=sys.stderr)
+        _error(str(e))
         return EXIT_USAGE
     except SimulationError as e:
-        print(f"nhsim: error: {e}; nothing was written", file=sys.stderr)
+        _error(f"{e}; nothing was written")
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("nhsim: interrupted; files already finished are complete, none are partial", file=sys.stderr)

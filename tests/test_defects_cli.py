@@ -89,6 +89,29 @@ def test_analyze_at_takes_a_negative_point(capsys):
     assert main(["analyze", "ddr", "--at", "-1,0,0,0,0", "--json"]) == 0
 
 
+# -- 26: long echoed names -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args, shown", [(["run", "x" * 100_000], "x" * 60),
+                                         (["describe", "x" * 100_000], "x" * 60),
+                                         (["run", "ddr-flatness", "--set", "x" * 100_000 + "=1"], "x" * 60),
+                                         (["run", "ddr-flatness", "--set", "tf=" + "9x" * 50_000], "9x" * 30)])
+def test_a_long_name_is_echoed_cut_short(capsys, no_simulation, args, shown):
+    assert main(args) == 2
+    line = one_line(capsys.readouterr().err)
+    assert len(line) < 600 and f"'{shown}…'" in line
+
+
+def test_clip_message_cuts_quoted_text_and_long_words_only():
+    from nhsim.cli import clip_message
+
+    assert clip_message("unknown scenario 'ddr-nope'") == "unknown scenario 'ddr-nope'"
+    assert clip_message(f"got {'a' * 61!r}; see") == f"got '{'a' * 60}…'; see"
+    path = "/tmp/" + "p" * 300
+    assert clip_message(f"--out {path}: bad") == f"--out {path[:240]}… bad"
+    assert clip_message("/tmp/" + "q" * 200) == "/tmp/" + "q" * 200  # a path of ordinary length stays whole
+
+
 # -- 26: an empty --only ------------------------------------------------------------------------------------
 
 
