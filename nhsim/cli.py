@@ -150,7 +150,7 @@ def _run(args, plots) -> int:
 
         check_options(**video)
         check_backend()
-    out = Path(args.out) if args.out else Path("renders") / args.scenario
+    out = Path(args.out) if args.out is not None else Path("renders") / args.scenario
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
@@ -283,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         parser = _parser()
         args = parser.parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv, parser))
+        if getattr(args, "out", None) == "":
+            raise _Usage("--out is empty; give a path, e.g. --out runs/NAME (or leave --out out for the default)")
         with quiet_simulation():  # a divergence is one line: no MuJoCo or numpy warnings before it
             return args.func(args)
     except (_Usage, ValueError) as e:

@@ -56,6 +56,25 @@ def no_simulation(monkeypatch):
     monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
+# -- 8: an empty --out --------------------------------------------------------------------------------
+
+
+def test_an_empty_out_is_refused_and_the_default_folder_is_left_alone(tmp_path):
+    done = nhsim_cli("run", *SHORT, "--out", "", cwd=tmp_path)
+    assert done.returncode == 2
+    assert "--out is empty" in one_line(done.stderr)
+    assert list(tmp_path.iterdir()) == []  # no renders/ddr-flatness
+
+
+@pytest.mark.parametrize("command", [["figures", "--only", "fig14_10"], ["analyze", "ddr"],
+                                     ["sweep", "ddr-flatness", "--param", "friction=0.5,1"]])
+def test_an_empty_out_is_refused_by_every_command(tmp_path, capsys, monkeypatch, no_simulation, command):
+    monkeypatch.chdir(tmp_path)
+    assert main([*command, "--out", ""]) == 2
+    assert "--out is empty" in one_line(capsys.readouterr().err)
+    assert list(tmp_path.iterdir()) == []
+
+
 # -- 24: negative numbers as option values --------------------------------------------------------------------
 
 
