@@ -87,6 +87,7 @@ FORMAT = 3
 FORMATS = {1: "rows without the model parameters", 2: "rows without checksums",
            3: "rows with the model parameters and a checksum"}
 CHECKSUM = "row_crc32"  # last column: crc32 of the row's other fields as written (a row cut short fails it)
+HEADERS = "results_headers"  # sweep.json: crc32 of the results.csv headers written (the last on disk)
 # Each row stays in memory and results.csv is rewritten after every batch: a sweep this large
 # is already a day of physics on one machine.
 MAX_POINTS = 100_000
@@ -700,38 +701,68 @@ def read_rows(path: Path, *, notice: Callable[[str], None] | None = None) -> dic
     A row is kept only if it is whole: as many fields as the header, its last field
     (:data:`CHECKSUM`) the crc32 of the others as written, and a point index. Others (a file cut
     mid-row, a line edited by hand) are dropped, and ``notice`` is told once which points were
-    dropped, so that a resumed sweep runs them again.
+    dropped, so that a resumed sweep runs them again. A point written twice is kept once if its
+    copies are the same row, and dropped (to be run again) if they differ.
 
     Args:
       path: The results.csv.
       notice: Called with a one-line message when rows are dropped (default: printed on stderr).
-    """
-    if notice is None:
-        def notice(message: str) -> None:
-            print(f"nhsim: {message}", file=sys.stderr)
 
-    with open(path, newline="", errors="replace") as f:  # a character cut in two fails its row's checksum
-        text = f.read()
-    lines = list(csv.reader(io.StringIO(text)))
-    rows, bad = {}, []
+    Raises:
+      ValueError: (one line) the file is not a CSV with nhsim's header (binary, or another table).
+    """
+    return _read_rows(path, notice=notice)[0]
+
+
+def _notice(message: str) -> None:
+    print(f"nhsim: {message}", file=sys.stderr)
+
+
+def _read_rows(path: Path, *, notice: Callable[[str], None] | None = None
+               ) -> tuple[dict[int, dict[str, Any]], list[str], bool]:
+    """(rows, header, whether any line was dropped); see :func:`read_rows`."""
+    notice = _notice if notice is None else notice
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise ValueError(f"cannot read {path} ({e.strerror or e}); move it away or use another --out") from None
+    not_ours = f"{path} is not a results.csv of nhsim sweep"
+    if b"\0" in data:
+        raise ValueError(f"{not_ours} (it holds binary data); move it away or use another --out")
+    text = data.decode(errors="replace")  # a character cut in two fails its row's checksum
+    try:
+        lines = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:
+        raise ValueError(f"{not_ours} ({e}); move it away or use another --out") from None
+    if not text.strip():
+        return {}, [], False
     header = lines[0] if lines else []
-    if not header or header[-1] != CHECKSUM or header[:len(LEADING)] != list(LEADING):
-        if text.strip():
-            notice(f"{path}: the header is cut short or not nhsim's; all {max(0, len(lines) - 1)} rows will be run again")
-        return {}
+    if (not header or header[-1] != CHECKSUM or header[:len(LEADING)] != list(LEADING)
+            or len(set(header)) != len(header)):
+        raise ValueError(f"{not_ours}: its header is not nhsim's ({', '.join(LEADING)}, ..., {CHECKSUM}, each "
+                         "once); move it away or use another --out")
+    rows, seen, bad = {}, {}, []
     for number, fields in enumerate(lines[1:], start=2):
         ok = len(fields) == len(header) and fields[-1] == _checksum(fields[:-1])
         if ok:
             row = {k: _parse(v) for k, v in zip(header[:-1], fields[:-1])}
-            if isinstance(row["point"], int):
-                rows[row["point"]] = row
+            point = row["point"]
+            if isinstance(point, int):
+                if point not in seen:
+                    seen[point], rows[point] = fields, row
+                    continue
+                if seen[point] == fields:  # the same row twice: one is kept
+                    bad.append(f"point {point} (a second copy)")
+                    continue
+                rows.pop(point, None)  # two different rows for one point: neither is trusted
+                bad.append(f"point {point} (two different rows)")
                 continue
         bad.append(f"point {fields[0]}" if fields and fields[0].isdigit() else f"line {number}")
     if bad:
         shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
-        notice(f"{path}: dropped {len(bad)} incomplete or damaged row{'s' if len(bad) > 1 else ''} ({shown}); "
-               f"{'they' if len(bad) > 1 else 'it'} will be run again")
-    return rows
+        notice(f"{path}: dropped {len(bad)} incomplete, damaged or repeated row{'s' if len(bad) > 1 else ''} "
+               f"({shown}); points without a row will be run again")
+    return rows, header, bool(bad)
 
 
 def _columns(rows: dict[int, dict[str, Any]]) -> list[str]:
@@ -774,46 +805,98 @@ def _model_digest(robot: str, grid: Grid | None = None) -> str:
 
 
 class _Folder:
-    """The output folder: lock, identity check, rows and sweep.json."""
+    """The output folder: lock, identity check, rows and sweep.json.
+
+    sweep.json records the checksums of the results.csv headers written (:data:`HEADERS`, the one
+    on disk and, written before the file, the next one), so that a header edited by hand (a column
+    renamed, which would split a metric over two columns) is refused on resume.
+    """
 
     def __init__(self, out: Path, grid: Grid):
         self.out, self.grid = Path(out), grid
         self.meta_path, self.rows_path = self.out / META, self.out / RESULTS
         self.rows: dict[int, dict[str, Any]] = {}
         self.previous: dict[str, Any] | None = None
+        self.headers: list[str] = []  # checksums of results.csv headers this sweep wrote
+        self.on_disk: str | None = None  # the checksum of the header results.csv has now
+        self.rewrite = False  # results.csv holds lines to drop (damaged, repeated, of other points)
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"--out {self.out} is a file, not a folder")
         if self.meta_path.exists():
             try:
-                meta = json.loads(self.meta_path.read_text())
-            except (ValueError, UnicodeDecodeError) as e:
+                meta = json.loads(self.meta_path.read_bytes())
+            except (ValueError, RecursionError) as e:  # UnicodeDecodeError is a ValueError
                 raise ValueError(f"{self.meta_path} is damaged ({type(e).__name__}: {str(e).splitlines()[0]}); "
                                  "use another --out") from None
+            except OSError as e:
+                raise ValueError(f"cannot read {self.meta_path} ({e.strerror or e}); use another --out") from None
             self.previous = self._check(meta)
+            self.headers = list(meta.get(HEADERS, []))
             if self.rows_path.exists():
-                self.rows = {i: r for i, r in read_rows(self.rows_path).items() if 0 <= i < grid.size}
+                rows, header, dropped = _read_rows(self.rows_path)
+                self._check_header(header, recorded=HEADERS in meta)
+                self.on_disk = _checksum(header) if header else None
+                self.rows = {i: r for i, r in rows.items() if 0 <= i < grid.size and self._matches(i, r)}
+                others = sorted(set(rows) - set(self.rows))
+                if others:
+                    more = f" and {len(others) - 5} more" if len(others) > 5 else ""
+                    shown = ", ".join(map(str, others[:5])) + more
+                    _notice(f"{self.rows_path}: dropped the rows of points {shown}: not this grid's points or "
+                            "their swept values; they will be run again")
+                self.rewrite = dropped or bool(others)
         elif self.rows_path.exists():
             raise ValueError(f"{self.out} has {RESULTS} but no {META}: not a sweep folder of nhsim; use another --out")
 
-    def _check(self, meta: dict[str, Any]) -> dict[str, Any]:
+    def _check(self, meta: Any) -> dict[str, Any]:
         grid, robot = self.grid, get_scenario(self.grid.scenario).robot
+        damaged = f"{self.meta_path} is not a sweep.json of nhsim sweep"
+        if not isinstance(meta, dict):
+            raise ValueError(f"{damaged} (a JSON {type(meta).__name__}, not an object); use another --out")
         if meta.get("format") != FORMAT:
             old = meta.get("format")
-            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {old}: "
-                             f"{FORMATS.get(old, 'unknown to this nhsim')}; this one writes format {FORMAT}: "
+            known = FORMATS.get(old, "unknown to this nhsim") if isinstance(old, int) else "unknown to this nhsim"
+            raise ValueError(f"{self.out} was written by another version of nhsim sweep (format {old!r:.20}: "
+                             f"{known}; this one writes format {FORMAT}: "
                              f"{FORMATS[FORMAT]}), so its rows cannot be resumed: give a new --out to run the "
                              f"sweep afresh, or resume it with the nhsim that wrote it")
+        for key, kind in (("grid", dict), ("versions", dict), ("runs", list), (HEADERS, list)):
+            if key in meta and not isinstance(meta[key], kind):
+                raise ValueError(f"{damaged} (its {key!r} is a {type(meta[key]).__name__}, not a "
+                                 f"{kind.__name__}); use another --out")
+        if not all(isinstance(h, str) for h in meta.get(HEADERS, [])):
+            raise ValueError(f"{damaged} (its {HEADERS!r} are not checksums); use another --out")
         if meta.get("grid_hash") != grid.digest():
             old = meta.get("grid", {})
-            axes = ", ".join(f"{a['name']}[{len(a['values'])}]" for a in old.get("axes", []))
-            raise ValueError(f"{self.out} holds another sweep ({old.get('scenario')} over {axes or '?'}, "
-                             f"grid {meta.get('grid_hash')}; this one is {grid.digest()}): use another --out")
+            axes = old.get("axes") if isinstance(old.get("axes"), list) else []
+            names = ", ".join(
+                f"{str(a.get('name'))[:40]}[{len(a['values']) if isinstance(a.get('values'), list) else '?'}]"
+                if isinstance(a, dict) else "?" for a in axes)
+            raise ValueError(f"{self.out} holds another sweep ({str(old.get('scenario'))[:40]} over {names or '?'}, "
+                             f"grid {str(meta.get('grid_hash'))[:20]}; this one is {grid.digest()}): use another --out")
         if meta.get("model_hash") != _model_digest(robot, grid):
             raise ValueError(f"{self.out} was swept on another version of the {robot} MJCF; use another --out")
         if meta.get("versions", {}).get("mujoco") != mujoco.__version__:
-            raise ValueError(f"{self.out} was swept with mujoco {meta.get('versions', {}).get('mujoco')}, "
+            raise ValueError(f"{self.out} was swept with mujoco {str(meta.get('versions', {}).get('mujoco'))[:20]}, "
                              f"this is {mujoco.__version__}: results would mix; use another --out")
         return meta
+
+    def _check_header(self, header: list[str], *, recorded: bool) -> None:
+        """Refuses a results.csv header this sweep did not write: its axes after point, status,
+        error; and, where sweep.json records the headers written, one of them."""
+        if not header:
+            return
+        axes = [a.name for a in self.grid.axes]
+        edited = f"{self.rows_path}: its header is not one this sweep wrote"
+        if header[len(LEADING):len(LEADING) + len(axes)] != axes:
+            raise ValueError(f"{edited} (after {', '.join(LEADING)} come the swept {', '.join(axes)}); restore it "
+                             "or use another --out")
+        if recorded and _checksum(header) not in self.headers:
+            raise ValueError(f"{edited} (a column renamed, added or removed by hand?); restore it or use another --out")
+
+    def _matches(self, index: int, row: dict[str, Any]) -> bool:
+        """Whether a row's swept values are its point's (as written: a hand-edited value is not)."""
+        return all(_format(row.get(name)) == Axis(name, (), False).text(value)
+                   for name, value in self.grid.point(index).items())
 
     @contextlib.contextmanager
     def locked(self):
@@ -821,18 +904,34 @@ class _Folder:
         import fcntl
 
         self.out.mkdir(parents=True, exist_ok=True)
-        with open(self.out / ".sweep.lock", "w") as lock:
+        try:
+            lock = open(self.out / ".sweep.lock", "w")
+        except OSError as e:  # e.g. a folder of that name
+            raise ValueError(f"cannot open {self.out / '.sweep.lock'} ({e.strerror or e}); use another --out") from None
+        with lock:
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise ValueError(f"{self.out} is being written by another nhsim sweep; wait for it or use another --out") from None
             remove_strays(self.out, STRAYS)
+            if self.rewrite:  # the rows kept, without the lines dropped on reading
+                self._write()
             yield
 
     def add(self, rows: Iterable[dict[str, Any]]) -> None:
         for row in rows:
             self.rows[int(row["point"])] = row
+        self._write()
+
+    def _write(self) -> None:
+        """Writes results.csv; a new header's checksum goes into sweep.json first (so that the one
+        on disk is always recorded, wherever a kill falls)."""
+        header = _checksum([*_columns(self.rows), CHECKSUM])
+        if header not in self.headers:
+            self.headers = list(dict.fromkeys(h for h in (self.on_disk, header) if h is not None))
+            self.write_meta(run=None, timing=None)
         _write_rows(self.rows_path, self.rows)
+        self.on_disk, self.rewrite = header, False
 
     def write_meta(self, *, run: dict[str, Any] | None, timing: dict[str, Any] | None) -> None:
         spec = get_scenario(self.grid.scenario)
@@ -855,6 +954,7 @@ class _Folder:
                          "failed": len(self.rows) - ok, "complete": len(self.rows) == self.grid.size},
             "timing": timing,
             "runs": runs,
+            HEADERS: self.headers,
         }
         write_json(self.meta_path, meta)
         self.previous = meta
