@@ -19,6 +19,7 @@ _EXPORTS = {
     "load_model": "nhsim.models", "load_spec": "nhsim.models", "run": "nhsim.runner",
     "RunResult": "nhsim.results", "IdealPlant": "nhsim.plants", "MujocoPlant": "nhsim.plants",
     "SimulationError": "nhsim.errors", "SCENARIOS": "nhsim.scenarios", "get_scenario": "nhsim.scenarios",
+    "read_video": "nhsim.video",
 }
 
 __all__ = [*_EXPORTS, "__version__"]

@@ -1,18 +1,30 @@
-"""``video.mp4`` of a run: offscreen frames in parallel worker processes, H.264 through mediapy.
+"""``video.mp4`` of a run: offscreen frames in parallel worker processes, H.264 through ffmpeg.
 
 Frames are drawn from the recorded trajectory (:mod:`nhsim.render`), never from a live
 simulation, so a video never changes a run's result. Each worker is a fresh Python process
 with its own GL context, started with ``MUJOCO_GL`` set before it imports MuJoCo: the user's
 ``MUJOCO_GL`` if set, else ``egl``. The encoder is the ffmpeg binary of the ``imageio-ffmpeg``
-wheel, so no system ffmpeg is needed.
+wheel, so no system ffmpeg is needed; it is fed raw frames through a pipe, with the arguments
+mediapy's ``VideoWriter`` would give it (the same file), and :func:`read_video` reads a video back
+through the same binary. Where mediapy is imported, it is pointed at that binary too
+(:func:`ffmpeg_path`), so its writers need no system ffmpeg (mediapy 1.2.7's reader passes
+``-vsync``, an option ffmpeg 9 no longer has: read with :func:`read_video`).
+
+The workers and the encoder run in process groups of their own: a Ctrl-C at the terminal
+reaches this process only, which stops them and removes the partial file (the interrupted
+command then ends with its one line). The encoder keeps this process's ignored SIGXFSZ, so a
+file-size limit fails its write (EFBIG) rather than killing it, and the error is an OSError
+naming the reason.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import pickle
+import re
 import subprocess
 import sys
 import tempfile
@@ -25,7 +37,7 @@ import numpy as np
 from nhsim.progress import Bar
 
 __all__ = ["RenderError", "BACKENDS", "DEFAULT_BACKEND", "backend", "check_backend", "check_options",
-           "write_video", "render_frames", "parse_size", "shield_mujoco_import", "ffmpeg_path"]
+           "write_video", "read_video", "render_frames", "parse_size", "shield_mujoco_import", "ffmpeg_path"]
 
 DEFAULT_BACKEND = "egl"
 # What each offscreen backend needs, for the error when it cannot start (Debian/Ubuntu names).
@@ -204,8 +216,9 @@ class _Worker:
     def __init__(self, plan_bytes: bytes, env: dict[str, str], name: str):
         self.name = name
         self.log = tempfile.TemporaryFile()
+        # A process group of its own: a terminal's Ctrl-C reaches the parent only, which stops it.
         self.proc = subprocess.Popen([sys.executable, "-c", _SERVE], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=self.log, env=env)
+                                     stdout=subprocess.PIPE, stderr=self.log, env=env, process_group=0)
         self.proc.stdin.write(plan_bytes)
         self.proc.stdin.flush()
 
@@ -364,13 +377,77 @@ def check_options(*, width: int = 640, height: int = 480, fps: float = 30, speed
 
 
 def ffmpeg_path() -> str:
-    """Points mediapy at the ffmpeg binary of the imageio-ffmpeg wheel; returns its path."""
+    """The ffmpeg binary of the imageio-ffmpeg wheel; an imported mediapy is pointed at it too
+    (``mediapy.set_ffmpeg``), so it needs no system ffmpeg."""
     import imageio_ffmpeg
-    import mediapy
 
     exe = imageio_ffmpeg.get_ffmpeg_exe()
-    mediapy.set_ffmpeg(exe)
+    if "mediapy" in sys.modules:
+        sys.modules["mediapy"].set_ffmpeg(exe)
     return exe
+
+
+# Errors of a failed write that ffmpeg reports by their text on stderr: raised as that OSError.
+_WRITE_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EACCES)
+
+
+class _Encoder:
+    """ffmpeg encoding raw RGB frames from a pipe to H.264 (mediapy's VideoWriter arguments)."""
+
+    def __init__(self, path: Path, *, width: int, height: int, fps: float):
+        self.path = path
+        self.log = tempfile.TemporaryFile()
+        # crf 20: visually clean for flat-shaded scenes; preset veryfast: 40 % less encoder CPU than
+        # x264's default at about the same size here, CPU the render workers need; +faststart:
+        # playable while downloading.
+        command = [ffmpeg_path(), "-v", "error", "-f", "rawvideo", "-vcodec", "rawvideo", "-pix_fmt", "rgb24",
+                   "-s", f"{width}x{height}", "-r", f"{fps}", "-i", "-", "-an", "-vcodec", "h264",
+                   "-pix_fmt", "yuv420p", "-vb", "0", "-crf", "20", "-preset", "veryfast",
+                   "-movflags", "+faststart", "-y", str(path)]
+        # Its own process group (a Ctrl-C is this process's to handle), and this process's signal
+        # dispositions kept: SIGXFSZ ignored, so a file-size limit fails a write with EFBIG.
+        try:
+            self.proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log,
+                                         process_group=0, restore_signals=False)
+        except OSError as e:
+            self.log.close()
+            raise RenderError(f"the video encoder {command[0]} cannot start ({e.strerror or e}); "
+                              "reinstall the imageio-ffmpeg wheel") from None
+
+    def add(self, frame: np.ndarray) -> None:
+        try:
+            self.proc.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
+        except OSError:  # the encoder left (a broken pipe): its own error says why
+            self.proc.wait()
+            raise self._failure() from None
+
+    def finish(self) -> None:
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        if self.proc.wait() != 0:
+            raise self._failure()
+        self.log.close()
+
+    def kill(self) -> None:
+        with contextlib.suppress(OSError):
+            self.proc.kill()
+        with contextlib.suppress(OSError):
+            self.proc.stdin.close()
+        self.proc.wait()
+        self.log.close()
+
+    def _failure(self) -> Exception:
+        self.log.seek(0)
+        text = self.log.read().decode(errors="replace")
+        lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+        for code in _WRITE_ERRNOS:
+            if os.strerror(code) in text:
+                return OSError(code, os.strerror(code), str(self.path))
+        code = self.proc.returncode
+        reason = lines[-1][:200] if lines else (f"killed by signal {-code}" if code < 0 else f"exit status {code}")
+        return RenderError(f"the video encoder (ffmpeg) failed ({reason})")
 
 
 def write_video(result, path: str | os.PathLike, *, width: int = 640, height: int = 480, fps: float = 30,
@@ -398,34 +475,76 @@ def write_video(result, path: str | os.PathLike, *, width: int = 640, height: in
 
     Raises:
       ValueError: a bad option.
-      RenderError: the offscreen backend (``MUJOCO_GL``) cannot start.
+      RenderError: the offscreen backend (``MUJOCO_GL``) cannot start, or the encoder failed.
+      OSError: writing the file failed (a full disk, a file-size limit: ``errno`` says which).
     """
-    import mediapy
-
     from nhsim.render import plan_frames
 
     check_options(width=width, height=height, fps=fps, speed=speed, camera=camera, workers=workers)
     path = Path(path)
     check_backend()
     plan = plan_frames(result, width=width, height=height, fps=fps, speed=speed, camera=camera)
-    ffmpeg_path()
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".mp4", dir=path.parent)
     os.close(fd)
+    encoder = None
     try:
-        # crf 20: visually clean for flat-shaded scenes; preset veryfast: 40 % less encoder CPU than
-        # x264's default at about the same size here, CPU the render workers need; +faststart:
-        # playable while downloading.
-        with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264", crf=20,
-                                 ffmpeg_args=["-preset", "veryfast", "-movflags", "+faststart"]) as writer:
-            for frame in render_frames(plan, workers=workers, progress=progress):
-                writer.add_image(frame)
+        encoder = _Encoder(Path(tmp), width=width, height=height, fps=fps)
+        for frame in render_frames(plan, workers=workers, progress=progress):
+            encoder.add(frame)
+        encoder.finish()
+        encoder = None
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; a video is an ordinary file
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
+        if encoder is not None:
+            encoder.kill()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(e, OSError) and e.filename == tmp:
+            raise OSError(e.errno, e.strerror, str(path)) from None  # the file asked for, not its temporary name
         raise
     return path
+
+
+def read_video(path: str | os.PathLike) -> np.ndarray:
+    """The frames of a video file (nhsim's video.mp4, or any ffmpeg reads), decoded by the bundled ffmpeg.
+
+    Args:
+      path: The video file.
+
+    Returns:
+      (N, H, W, 3) uint8 RGB frames, frame 0 first.
+
+    Raises:
+      ValueError: one line: no such file, a folder, or not a video ffmpeg can decode.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"read_video: no such file {path}")
+    if not path.is_file():
+        raise ValueError(f"read_video: {path} is not a file")
+    probe = subprocess.run([ffmpeg_path(), "-hide_banner", "-nostdin", "-i", str(path)], capture_output=True,
+                           text=True, errors="replace")
+    size = None
+    for line in probe.stderr.splitlines():
+        if "Stream #" in line and "Video:" in line:
+            match = re.search(r", (\d{2,5})x(\d{2,5})[, \[]", line + ",")
+            if match:
+                size = int(match.group(1)), int(match.group(2))
+                break
+    if size is None:
+        lines = [ln.strip() for ln in probe.stderr.splitlines() if ln.strip() and not ln.startswith(" ")]
+        reason = lines[-1][:200] if lines else "no video stream"
+        raise ValueError(f"read_video: {path} is not a video ffmpeg can read ({reason})")
+    width, height = size
+    decode = subprocess.run([ffmpeg_path(), "-v", "error", "-nostdin", "-i", str(path), "-f", "rawvideo",
+                             "-pix_fmt", "rgb24", "-"], capture_output=True)
+    frame_bytes = width * height * 3
+    if decode.returncode != 0 or len(decode.stdout) % frame_bytes:
+        lines = [ln.strip() for ln in decode.stderr.decode(errors="replace").splitlines() if ln.strip()]
+        reason = lines[-1][:200] if lines else f"exit status {decode.returncode}"
+        raise ValueError(f"read_video: {path} could not be decoded ({reason})")
+    return np.frombuffer(decode.stdout, dtype=np.uint8).reshape(-1, height, width, 3).copy()

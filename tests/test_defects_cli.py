@@ -75,6 +75,58 @@ def test_an_empty_out_is_refused_by_every_command(tmp_path, capsys, monkeypatch,
     assert list(tmp_path.iterdir()) == []
 
 
+# -- 17: Ctrl-C during a video ---------------------------------------------------------------------------
+
+
+def children(pid: int) -> set[int]:
+    """Processes whose parent is ``pid``."""
+    found = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.add(int(entry))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_ctrl_c_during_a_video_is_one_line_exit_130_and_leaves_nothing(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=10", "--video",
+                             "--size", "160x120", "--out", str(out)], cwd=REPO, env=ENV, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: set[int] = set()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:  # until render workers and the encoder run
+        seen |= children(proc.pid)
+        commands = [Path(f"/proc/{p}/cmdline").read_bytes() for p in seen if alive(p)]
+        if sum(b"nhsim.video" in c for c in commands) >= 1 and any(b"ffmpeg" in c for c in commands):
+            break
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()
+    time.sleep(1.0)  # frames on their way
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip() == "nhsim: interrupted; files already finished are complete, none are partial"
+    assert list(tmp_path.iterdir()) == []
+    for _ in range(100):
+        if not any(alive(p) for p in seen):
+            break
+        time.sleep(0.05)
+    assert not any(alive(p) for p in seen), [Path(f"/proc/{p}/cmdline").read_bytes() for p in seen if alive(p)]
+
+
 # -- 24: negative numbers as option values --------------------------------------------------------------------
 
 
