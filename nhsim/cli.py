@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import re
+import signal
 import sys
 from pathlib import Path
 
@@ -280,6 +281,11 @@ def _error(message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     from nhsim.errors import SimulationError, quiet_simulation
 
+    if hasattr(signal, "SIGXFSZ"):  # a file-size limit fails a write (EFBIG), reported below, not a kill
+        try:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        except ValueError:  # not the main thread
+            pass
     try:
         parser = _parser()
         args = parser.parse_args(_join_dash_values(sys.argv[1:] if argv is None else argv, parser))
@@ -300,6 +306,11 @@ def main(argv: list[str] | None = None) -> int:
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILED
+    except OSError as e:  # writing failed: a full disk, a file-size limit, an I/O error
+        from nhsim.results import WriteError, write_failure
+
+        _error(str(e) if isinstance(e, WriteError) else write_failure(e))
         return EXIT_FAILED
 
 

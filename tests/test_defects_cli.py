@@ -56,6 +56,38 @@ def no_simulation(monkeypatch):
     monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
+# -- 5: --out a symbolic link -----------------------------------------------------------------------
+
+
+def test_an_out_linking_to_a_folder_writes_the_run_there_and_keeps_the_link(tmp_path):
+    target = tmp_path / "target"
+    target.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    for _ in range(2):  # the second run replaces the first in the folder linked to
+        done = nhsim_cli("run", *SHORT, "--out", str(link))
+        assert done.returncode == 0, done.stderr
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert sorted(p.name for p in target.iterdir()) == ["metrics.json", "plot.png", "trajectory.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "target"]  # no hidden folder left beside it
+
+
+@pytest.mark.parametrize("to", ["nowhere", "a file"])
+def test_an_out_linking_to_nothing_or_to_a_file_is_one_line_before_any_simulation(tmp_path, capsys, no_simulation,
+                                                                                    to):
+    link = tmp_path / "link"
+    if to == "a file":
+        (tmp_path / "notes.txt").write_text("mine")
+        link.symlink_to(tmp_path / "notes.txt")
+    else:
+        link.symlink_to(tmp_path / "nowhere")
+    assert main(["run", *SHORT, "--out", str(link)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "symbolic link" in line and ("does not exist" if to == "nowhere" else "not a folder") in line
+    assert link.is_symlink() and not (tmp_path / "nowhere").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["link"] if to == "nowhere" else ["link", "notes.txt"])
+
+
 # -- 8: an empty --out --------------------------------------------------------------------------------
 
 
@@ -73,6 +105,81 @@ def test_an_empty_out_is_refused_by_every_command(tmp_path, capsys, monkeypatch,
     assert main([*command, "--out", ""]) == 2
     assert "--out is empty" in one_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []
+
+
+# -- 16: a full disk, a file-size limit ----------------------------------------------------------------
+
+
+def run_limited(args: list[str], limit: int) -> subprocess.CompletedProcess:
+    """``nhsim ARGS`` with RLIMIT_FSIZE ``limit`` bytes (as ``ulimit -f``)."""
+    def cap():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return subprocess.run([sys.executable, "-m", "nhsim", *args], capture_output=True, text=True, cwd=REPO, env=ENV,
+                          timeout=300, preexec_fn=cap)
+
+
+def test_a_file_size_limit_below_the_probe_is_refused_before_the_simulation(tmp_path):
+    out = tmp_path / "run"
+    done = run_limited(["run", *SHORT, "--out", str(out)], 1000)
+    assert done.returncode == 2
+    line = one_line(done.stderr)
+    assert "cannot write in" in line and "File too large" in line and "ulimit -f" in line
+    assert "simulated" not in done.stdout and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("video", [False, True])
+def test_a_file_size_limit_during_writing_is_one_line_and_keeps_the_old_run(tmp_path, video):
+    """The limit admits the probe but not the run's files (trajectory.npz; with --video, it admits
+    trajectory.npz and plot.png but not video.mp4, which ffmpeg writes): exit 1 with one line
+    naming the file and the reason, the old run byte for byte, and no hidden folder beside it."""
+    out = tmp_path / "run"
+    args = ["run", "ddr-flatness", "--set", "tf=2", "--out", str(out)]
+    if video:
+        args += ["--video", "--size", "640x480"]
+    first = nhsim_cli(*args)
+    assert first.returncode == 0, first.stderr
+    old = hashes(out)
+    sizes = {p.name: p.stat().st_size for p in out.iterdir()}
+    if video:
+        limit = max(sizes["trajectory.npz"], sizes["plot.png"]) + 4096
+        assert sizes["video.mp4"] > limit, sizes
+        failing = "video.mp4"
+    else:
+        limit = nhsim.results.PROBE_BYTES + 1024
+        assert sizes["trajectory.npz"] > limit, sizes
+        failing = "trajectory.npz"
+    done = run_limited(args, limit)
+    assert done.returncode == 1, done.stderr
+    line = one_line(done.stderr)
+    assert f"{out}/{failing}" in line and "File too large" in line and "old run" in line
+    assert hashes(out) == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_a_full_disk_while_saving_is_a_write_error_and_keeps_the_old_run(tmp_path, monkeypatch):
+    """ENOSPC (a disk that filled after the probe) while metrics.json is written."""
+    from nhsim.results import RunResult, WriteError
+
+    out = tmp_path / "run"
+    result = RunResult(metrics={"scenario": "tiny"}, trajectory={"t": np.arange(3.0)})
+    result.save(out, plot=False)
+    old = hashes(out)
+    real = nhsim.results._write_file
+
+    def full(path, write):
+        if path.name == "metrics.json":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        real(path, write)
+
+    monkeypatch.setattr(nhsim.results, "_write_file", full)
+    with pytest.raises(WriteError) as caught:
+        result.save(out, plot=False)
+    assert caught.value.errno == errno.ENOSPC and isinstance(caught.value, OSError)
+    message = str(caught.value)
+    assert f"{out}/metrics.json" in message and "disk is full" in message and "old run" in message
+    assert "\n" not in message and ".tmp" not in message
+    assert hashes(out) == old and sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 # -- 17: Ctrl-C during a video ---------------------------------------------------------------------------
@@ -125,6 +232,60 @@ def test_ctrl_c_during_a_video_is_one_line_exit_130_and_leaves_nothing(tmp_path)
             break
         time.sleep(0.05)
     assert not any(alive(p) for p in seen), [Path(f"/proc/{p}/cmdline").read_bytes() for p in seen if alive(p)]
+
+
+# -- 19: names too long, mount points, an analyze --out that cannot be written -------------------------------
+
+
+@pytest.mark.parametrize("length, words", [(300, "this file system allows 255 per name"),
+                                           (250, "a run folder's name may have 241")])
+def test_an_out_name_too_long_is_one_line_before_any_simulation(tmp_path, capsys, no_simulation, length, words):
+    out = tmp_path / ("a" * length)
+    assert main(["run", *SHORT, "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert words in line and f"is {length} bytes long" in line and "…" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not os.path.ismount("/dev/shm"), reason="needs /dev/shm as a mount point")
+def test_an_out_that_is_a_mount_point_is_refused(capsys, no_simulation):
+    before = sorted(os.listdir("/dev/shm"))
+    assert main(["run", *SHORT, "--out", "/dev/shm"]) == 2
+    assert "is a mount point" in one_line(capsys.readouterr().err)
+    assert sorted(os.listdir("/dev/shm")) == before
+
+
+def test_check_output_file_refuses_what_atomic_write_cannot_write(tmp_path, monkeypatch):
+    from nhsim.results import check_output_file
+
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real = nhsim.results.tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):  # a read-only folder, as root would not see it
+        if Path(dir).resolve() == locked.resolve():
+            raise PermissionError(13, "Permission denied")
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(nhsim.results.tempfile, "mkstemp", mkstemp)
+    for path, words in [("", "--out is empty"), (tmp_path, "is a folder, not a file"),
+                        (afile / "out.json", "lies under"), (locked / "out.json", "Permission denied"),
+                        (tmp_path / ("x" * 250), "too long")]:
+        with pytest.raises(ValueError, match=words):
+            check_output_file(path)
+    assert check_output_file(tmp_path / "new" / "out.json") == tmp_path / "new" / "out.json"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["locked", "notes.txt"]
+
+
+def test_analyze_out_that_cannot_be_written_is_one_line(tmp_path):
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    done = nhsim_cli("analyze", "ddr", "--out", str(afile / "out.json"))
+    assert done.returncode != 0
+    assert str(afile) in one_line(done.stderr)
+    assert afile.read_text() == "mine"
 
 
 # -- 24: negative numbers as option values --------------------------------------------------------------------
