@@ -138,6 +138,9 @@ def _cmd_run(args) -> int:
         return _run(args, plots)
 
 
+_FRAME_KEYS = ("fps", "speed", "width", "height")  # the video options check_frames reads
+
+
 def _run(args, plots) -> int:
     import nhsim
     from nhsim.results import check_run_folder
@@ -146,10 +149,16 @@ def _run(args, plots) -> int:
     scenario = get_scenario(args.scenario)
     params = _parse_sets(scenario, args.set or [])
     video = _video_options(args)
-    if video is not None:  # a missing GL backend or a bad option fails before the simulation runs
-        from nhsim.video import check_backend, check_options
+    if video is not None:  # a bad option, too many frames or a missing GL backend fail before the simulation
+        from nhsim.params import resolve
+        from nhsim.video import check_backend, check_frames, check_options
 
         check_options(**video)
+        duration = args.duration
+        if duration is None:
+            duration = scenario.duration(resolve(scenario.all_params, params, scenario=scenario.name))
+        if isinstance(duration, (int, float)) and duration > 0:  # else nhsim.run refuses it, as without --video
+            check_frames(duration=float(duration), **{k: v for k, v in video.items() if k in _FRAME_KEYS})
         check_backend()
     out = Path(args.out) if args.out is not None else Path("renders") / args.scenario
     check_run_folder(out)  # an output folder that cannot be written fails before the simulation

@@ -473,16 +473,20 @@ class RunResult:
 
         Raises:
           ValueError: ``out`` cannot be written, or holds files nhsim did not write
-            (:func:`check_run_folder`), or a bad video option.
+            (:func:`check_run_folder`), or a bad video option (a video of more than
+            :data:`nhsim.video.MAX_FRAMES` frames among them).
           nhsim.video.RenderError: ``video`` and the offscreen backend cannot start.
           WriteError: writing failed (a full disk, a file-size limit): the hidden folder is
             removed, and ``out`` holds its old run as before.
         """
         out = Path(out)
         if video:
-            from nhsim.video import check_backend, check_options
+            from nhsim.video import check_backend, check_frames, check_options
 
             check_options(**video_options)
+            check_frames(duration=float(self.metrics.get("duration_s") or 0.0),
+                         **{k: video_options[k] for k in ("fps", "speed", "width", "height")
+                            if k in video_options})
             check_backend()
         elif video_options:
             raise ValueError(f"video options {sorted(video_options)} need video=True")

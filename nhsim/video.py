@@ -36,8 +36,9 @@ import numpy as np
 
 from nhsim.progress import Bar
 
-__all__ = ["RenderError", "BACKENDS", "DEFAULT_BACKEND", "backend", "check_backend", "check_options",
-           "write_video", "read_video", "render_frames", "parse_size", "shield_mujoco_import", "ffmpeg_path"]
+__all__ = ["RenderError", "BACKENDS", "DEFAULT_BACKEND", "MAX_FRAMES", "backend", "check_backend", "check_options",
+           "check_frames", "frame_count", "write_video", "read_video", "render_frames", "parse_size",
+           "shield_mujoco_import", "ffmpeg_path"]
 
 DEFAULT_BACKEND = "egl"
 # What each offscreen backend needs, for the error when it cannot start (Debian/Ubuntu names).
@@ -52,6 +53,8 @@ BACKENDS = {
 _GLFW_ALIASES = ("enable", "enabled", "on", "true", "1", "glfw")
 _DISABLED = ("disable", "disabled", "off", "false", "0")
 MAX_SIZE = 4096  # pixels, each side
+MAX_FRAMES = 100_000  # frames of one video: 55 min at 30 fps, about 40 min of rendering on 2 cores
+FRAME_BUDGET = 1 << 30  # bytes: frames rendered ahead of the encoder, at most (all workers together)
 # A tiny offscreen render: what the probe process and each worker must manage before frame 0.
 _PROBE = ("import mujoco\n"
           "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody></mujoco>')\n"
@@ -259,6 +262,19 @@ class _Worker:
         self.log.close()
 
 
+def _chunking(n: int, workers: int, frame_bytes: int) -> tuple[int, int]:
+    """(frames per chunk, chunks rendered ahead of the encoder at most) for ``n`` frames.
+
+    Chunks small enough to balance the workers and show progress, large enough to amortize IPC;
+    up to three per worker ahead, fewer (and smaller) where that would hold more than
+    :data:`FRAME_BUDGET` bytes of frames, but always one per worker.
+    """
+    fit = max(1, FRAME_BUDGET // max(1, frame_bytes))  # frames the budget holds
+    size = max(1, min(8, math.ceil(n / (4 * workers)), fit // (3 * workers)))
+    window = max(workers, min(3 * workers, fit // size))
+    return size, window
+
+
 def render_frames(plan, *, workers: int | None = None, progress: bool | None = None) -> Iterator[np.ndarray]:
     """Yields the frames of a :class:`~nhsim.render.FramePlan` in order, rendered in parallel.
 
@@ -277,10 +293,8 @@ def render_frames(plan, *, workers: int | None = None, progress: bool | None = N
     name = check_backend()
     n = plan.num_frames
     workers = max(1, min(workers or _cpu_count(), n))
-    # Chunks small enough to balance the workers and show progress, large enough to amortize IPC.
-    size = max(1, min(8, math.ceil(n / (4 * workers))))
+    size, window = _chunking(n, workers, plan.width * plan.height * 3)
     chunks = [(a, min(a + size, n)) for a in range(0, n, size)]
-    window = 3 * workers  # chunks rendered ahead of the encoder, at most
     env = {**os.environ, **_worker_env(name)}
     # Mesa's software rasterizer (llvmpipe) starts a thread per core in every process; the workers
     # share the cores out instead (unless LP_NUM_THREADS is set). Measured on 2 cores, 300 frames:
@@ -374,6 +388,46 @@ def check_options(*, width: int = 640, height: int = 480, fps: float = 30, speed
         raise ValueError(f"unknown camera {camera!r}; choose one of: {', '.join(CAMERAS)}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive whole number, got {workers!r}")
+
+
+def frame_count(duration: float, *, fps: float, speed: float) -> float:
+    """Frames of a video of ``duration`` simulated seconds (:func:`nhsim.render.frame_times`), as a
+    float (inf where it overflows), for the check before anything is allocated."""
+    with np.errstate(over="ignore"):
+        frames = duration * fps / speed
+    return math.floor(frames + 1e-6) + 1.0 if math.isfinite(frames) else math.inf
+
+
+def check_frames(*, duration: float, fps: float = 30, speed: float = 1.0, width: int = 640, height: int = 480) -> int:
+    """Refuses, before any work, a video of more than :data:`MAX_FRAMES` frames.
+
+    Args:
+      duration: Simulated seconds the video shows.
+      fps: Frames per second of the video.
+      speed: Simulated seconds per second of video.
+      width: Frame width (pixels).
+      height: Frame height (pixels), named in the message.
+
+    Returns:
+      The number of frames.
+
+    Raises:
+      ValueError: one line with the frame count, the limit and the speed or fps that fit.
+    """
+    count = frame_count(duration, fps=fps, speed=speed)
+    if count <= MAX_FRAMES:
+        return int(count)
+    shown = f"{count:,.0f}" if count < 1e15 else f"{count:.3g}"
+    slowest = duration * fps / (MAX_FRAMES - 1)
+    raise ValueError(f"the video of {duration:g} s at speed {speed:g} and {fps:g} fps would have {shown} frames "
+                     f"of {width}x{height} (duration / speed x fps); at most {MAX_FRAMES:,} are rendered: raise "
+                     f"--speed to at least {_round_up(slowest)} or lower --fps")
+
+
+def _round_up(x: float) -> str:
+    """``x`` in 3 significant digits, rounded up (a speed that fits the frame limit)."""
+    text = f"{x:.3g}"
+    return text if float(text) >= x else f"{float(text) + 10 ** (math.floor(math.log10(x)) - 2):.3g}"
 
 
 def ffmpeg_path() -> str:
@@ -474,13 +528,16 @@ def write_video(result, path: str | os.PathLike, *, width: int = 640, height: in
       The path written.
 
     Raises:
-      ValueError: a bad option.
+      ValueError: a bad option, or more than :data:`MAX_FRAMES` frames (:func:`check_frames`).
       RenderError: the offscreen backend (``MUJOCO_GL``) cannot start, or the encoder failed.
       OSError: writing the file failed (a full disk, a file-size limit: ``errno`` says which).
     """
     from nhsim.render import plan_frames
 
     check_options(width=width, height=height, fps=fps, speed=speed, camera=camera, workers=workers)
+    t = result.trajectory.get("t")
+    if t is not None and len(t) >= 2:
+        check_frames(duration=float(t[-1] - t[0]), fps=fps, speed=speed, width=width, height=height)
     path = Path(path)
     check_backend()
     plan = plan_frames(result, width=width, height=height, fps=fps, speed=speed, camera=camera)

@@ -234,6 +234,38 @@ def test_ctrl_c_during_a_video_is_one_line_exit_130_and_leaves_nothing(tmp_path)
     assert not any(alive(p) for p in seen), [Path(f"/proc/{p}/cmdline").read_bytes() for p in seen if alive(p)]
 
 
+# -- 18: a video of too many frames ------------------------------------------------------------------------
+
+
+def test_a_video_of_too_many_frames_is_refused_before_the_simulation(tmp_path, capsys, no_simulation):
+    out = tmp_path / "run"
+    assert main(["run", "ddr-flatness", "--set", "tf=1", "--duration", "2", "--video", "--speed", "1e-9",
+                 "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "60,000,000,001 frames" in line and "at most 100,000" in line and "--speed to at least 0.000601" in line
+    assert not out.exists()
+
+
+def test_a_video_of_too_many_frames_is_one_line_from_the_command(tmp_path):
+    assert_refused(["run", "ddr-flatness", "--set", "tf=1", "--video", "--speed", "1e-9"], "frames", tmp_path / "o",
+                   code=2)
+
+
+def test_the_speed_the_refusal_names_is_accepted(tmp_path):
+    from nhsim.video import check_frames
+
+    assert check_frames(duration=2.0, fps=30, speed=0.000601) <= nhsim.video.MAX_FRAMES
+    with pytest.raises(ValueError, match="would have 6e\\+301 frames"):
+        check_frames(duration=2.0, fps=30, speed=1e-300)
+
+
+def test_save_refuses_a_video_of_too_many_frames_before_writing(tmp_path):
+    result = nhsim.run("ddr-flatness", tf=1.0, duration=0.5)
+    with pytest.raises(ValueError, match="frames"):
+        result.save(tmp_path / "run", video=True, speed=1e-9)
+    assert list(tmp_path.iterdir()) == []
+
+
 # -- 19: names too long, mount points, an analyze --out that cannot be written -------------------------------
 
 
