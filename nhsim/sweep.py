@@ -66,7 +66,7 @@ from nhsim.plants import IdealPlant, MujocoPlant, SimulationError, check_feedbac
 from nhsim.progress import Bar
 from nhsim.results import atomic_write, check_writable, remove_strays, write_json
 from nhsim.robots import describe
-from nhsim.runner import run, run_result
+from nhsim.runner import PHYSICS_OPTIONS, check_plant_options, run, run_result
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
@@ -334,6 +334,8 @@ class Grid:
             if name not in RUN_OPTIONS:
                 raise ValueError(f"unknown run option {name!r}; choose from: {', '.join(RUN_OPTIONS)}")
         option = dict(self.options)
+        # Physics-only options, fixed or swept, are refused on the ideal plant as nhsim.run refuses them.
+        check_plant_options(self.plant, {**option, **{name: True for name in names if name in PHYSICS_OPTIONS}})
         check_feedback(option.get("feedback", "truth"), option.get("encoder_noise", 0.0), option.get("seed", 0))
         if "floor" in option:
             parse_floor(list(option["floor"]))

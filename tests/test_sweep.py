@@ -60,7 +60,20 @@ def test_linearizing_rows_equal_single_runs_to_the_last_bit(friction):
         assert ours[key] == value, key  # exact equality, floats included
 
 
-@pytest.mark.parametrize("plant, inner", [("mujoco", "pid"), ("mujoco", "fl"), ("ideal", "pid")])
+def test_physics_only_axes_on_the_ideal_plant_are_refused_as_nhsim_run_refuses_them():
+    """The ideal plant has no mass, damping or friction: sweeping them there (or fixing a motor) is
+    refused in one line before any work, as ``nhsim.run(..., plant="ideal", mass=...)`` is."""
+    with pytest.raises(ValueError, match="mass, damping apply to the physics plant only"):
+        Grid("ddr-flatness", (parse_axis("mass=8,12", SCENARIO), parse_axis("damping=0.01,0.05", SCENARIO)),
+             plant="ideal")
+    with pytest.raises(ValueError, match="motor applies to the physics plant only"):
+        Grid("ddr-flatness", (parse_axis("tf=2,3", SCENARIO),), plant="ideal", options=(("motor", "dc"),))
+    with pytest.raises(ValueError, match="physics plant only"):
+        nhsim.run("ddr-flatness", plant="ideal", mass=8.0)
+    assert Grid("ddr-flatness", (parse_axis("tf=2,3", SCENARIO),), plant="ideal").size == 2
+
+
+@pytest.mark.parametrize("plant, inner", [("mujoco", "pid"), ("mujoco", "fl")])
 def test_mass_and_damping_rows_equal_single_runs_to_the_last_bit(plant, inner):
     """A sweep over chassis mass and wheel damping (one batch of four models, set per
     simulation) gives rows equal to `nhsim.run(..., mass=, damping=)` in every metric, bit for
@@ -68,7 +81,7 @@ def test_mass_and_damping_rows_equal_single_runs_to_the_last_bit(plant, inner):
     robot's own M(q). Each row records the model it ran: chassis mass as swept, total mass with
     the two 0.5 kg wheels (models/ddr/ddr.xml; 8 + 0.5 + 0.5 and 12 + 0.5 + 0.5 are exact in
     floating point), the wheel damping as swept. On physics the four drifts differ (the values
-    reach the contact dynamics); the ideal plant has no mass or damping, so its drifts are 0."""
+    reach the contact dynamics)."""
     fixed = {"tf": 3.0, "settle": 0.3, "inner": inner}
     g = Grid("ddr-flatness", (parse_axis("mass=8,12", SCENARIO), parse_axis("damping=0.01,0.05", SCENARIO)),
              fixed=tuple(fixed.items()), plant=plant)
@@ -86,10 +99,7 @@ def test_mass_and_damping_rows_equal_single_runs_to_the_last_bit(plant, inner):
         for key, value in run.items():
             assert ours[key] == value, (i, key)  # exact equality, floats included
     drifts = {r["drift_final_m"] for r in rows.values()}
-    if plant == "ideal":
-        assert drifts == {0.0}
-    else:
-        assert len(drifts) == 4, drifts
+    assert len(drifts) == 4, drifts
 
 
 def test_physical_sense_drift_against_friction():
