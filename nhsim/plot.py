@@ -94,7 +94,10 @@ def save_figure(fig, file, metrics: dict) -> None:
     m = metrics
     if m.get("floor_patches"):
         draw_patches(fig.axes[0], m["floor_patches"])
-    friction = "" if m["friction"] is None else f", friction {m['friction']:g}"
+    friction = m["friction"]
+    if isinstance(friction, list):  # a user's wheels that mix differently with the floor: right, left
+        friction = " / ".join("-" if v is None else f"{v:g}" for v in friction)
+    friction = "" if friction is None else f", friction {friction if isinstance(friction, str) else format(friction, 'g')}"
     fig.suptitle(f"{m['scenario']} ({m['example']}) on {m['plant']}{friction}, {m['duration_s']:g} s",
                  y=1 - 0.2 / fig.get_figheight())
     fig.savefig(file, format="png", dpi=90)

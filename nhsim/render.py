@@ -81,8 +81,9 @@ class FramePlan:
 
     Attributes:
       robot: Robot name, or a user's MJCF file, for :func:`nhsim.load_spec`.
-      friction: Wheel-floor friction of the run (the model is compiled with it); None for a
-        scene without a floor.
+      friction: Wheel-floor friction of the run (the model is compiled with it): one number, or a
+        list (right, left; None for a wheel off the floor) where a user's wheels mix differently
+        with the floor (metrics.json's ``friction``); None for a scene without a floor.
       width: Frame width (pixels).
       height: Frame height (pixels).
       camera: "follow", "overhead" or "side" (a floorless scene's, fixed).
@@ -113,7 +114,7 @@ class FramePlan:
     """
 
     robot: str
-    friction: float | None
+    friction: float | list[float | None] | None
     width: int
     height: int
     camera: str
@@ -342,7 +343,7 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
         view = np.array([0.0, 0.0, FOLLOW_DISTANCE, _follow_azimuth(pose_ideal), FOLLOW_ELEVATION])
         ribbon = FOLLOW_RIBBON
     return FramePlan(
-        robot=scene_of(m), friction=float(m["friction"]), width=width, height=height, camera=camera, t=times,
+        robot=scene_of(m), friction=m["friction"], width=width, height=height, camera=camera, t=times,
         qpos=_interpolate(t, np.asarray(T["qpos"], dtype=float), times),
         qpos_ideal=_interpolate(t, np.asarray(T["qpos_ideal"], dtype=float), times),
         drift=np.hypot(*(position - position_ideal).T), ideal_path=ideal_path, reference_path=reference_path,
@@ -370,11 +371,10 @@ def readout(plan: FramePlan, k: int) -> tuple[str, str]:
                 f"{p.t[k]:.2f} s\n{theta:.4f} rad\n{predicted:.4f} rad\n{theta - predicted:.1e} rad")
     drift = p.drift[k]
     drift_text = f"{1e3 * drift:.1f} mm" if drift < 1.0 else f"{drift:.3f} m"
-    if p.wheel_friction is not None:
-        low, high = float(np.min(p.wheel_friction[k])), float(np.max(p.wheel_friction[k]))
-        friction = f"{low:.2f}" if low == high else f"{low:.2f} - {high:.2f}"
-    else:
-        friction = f"{p.friction:.2f}"
+    under = p.wheel_friction[k] if p.wheel_friction is not None else p.friction
+    values = [float(v) for v in np.ravel(np.asarray(under, dtype=object)) if v is not None]
+    low, high = min(values), max(values)
+    friction = f"{low:.2f}" if low == high else f"{low:.2f} - {high:.2f}"
     return "time\nfriction\ndrift", f"{p.t[k]:.2f} s\n{friction}\n{drift_text}"
 
 

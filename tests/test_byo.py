@@ -188,6 +188,20 @@ def test_metrics_report_the_friction_in_effect_at_the_users_wheels(tmp_path):
     assert set(np.unique(on_patch.trajectory["wheel_friction"])) == {0.3}
 
 
+def test_a_run_whose_wheels_mix_differently_draws_its_plot_and_video(tmp_path):
+    """Where each wheel has its own friction (a list in metrics.json), the plot's title and the
+    video's readout show both: the run folder is written whole, and the video decodes."""
+    from nhsim.render import plan_frames, readout
+
+    one_wheel = _tendon_variant(tmp_path, "one_wheel", lambda s: setattr(s.geom("contact_r"), "priority", 2))
+    result = nhsim.run("ddr-flatness", robot=DifferentialDrive.from_mjcf(one_wheel, wheels=TENDON[1]), duration=0.2)
+    out = result.save(tmp_path / "run", video=True, width=160, height=120)
+    assert {p.name for p in out.iterdir()} >= {"metrics.json", "plot.png", "video.mp4", "trajectory.npz"}
+    assert nhsim.read_video(out / "video.mp4").shape[1:] == (120, 160, 3)
+    plan = plan_frames(result, width=160, height=120, fps=30.0, speed=1.0, camera="follow")
+    assert readout(plan, 0)[1].splitlines()[1] == "0.90 - 1.00"
+
+
 @pytest.mark.parametrize("name", ["ddr", "car", "disk"])
 def test_builtin_robots_report_the_floor_friction_as_before(name):
     """nhsim's own robots' floors outrank their wheels: the friction in effect is the floor geom's,
