@@ -13,6 +13,7 @@ which needs only numpy), loaded by path. Where that table is not found, :func:`s
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import functools
 import importlib.util
@@ -21,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["Solution", "solve", "native"]
+__all__ = ["Solution", "Stepper", "solve", "stepper", "native"]
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # step-size control
 ERROR_EXPONENT = -1 / (7 + 1)                      # the error estimator is of order 7
@@ -144,47 +145,70 @@ def _stages(fun, t, y, h, A, C, K, first: int) -> None:
         K[s] = fun(t + c * h, y + np.dot(K[:s].T, a[:s]) * h)
 
 
-def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
-          rtol: float, atol: float):
-    """Integrates y' = rhs(t, y) from t0 to t_end with DOP853 and dense output.
+class Stepper:
+    """DOP853 from t0 towards t_end, one accepted step per :meth:`step`, with each step's dense output.
+
+    The same floating-point operations, in the same order, as :func:`solve` (which runs one to
+    t_end): a stepper stopped early has, up to where it stopped, solve's steps bit for bit, so an
+    integration asked for states up to some time need not go further (nor fail further on).
 
     Args:
       rhs: f(t, y) -> (n,) for a (n,) state.
-      t0, t_end: The interval (s), t_end > t0.
+      t0, t_end: The interval (s), t_end > t0; steps are sized within it as solve sizes them.
       y0: (n,) finite initial state.
       rtol: Relative tolerance (at least 100 machine epsilons).
       atol: Absolute tolerance.
 
-    Returns:
-      A :class:`Solution` (or, where SciPy's table is not found, an object with the same
-      ``t_max``, ``y_end``, ``success``, ``message`` and call, from SciPy's ``solve_ivp``).
+    Attributes:
+      t: The time reached (s).
+      y: (n,) the state at t.
+      ts: The step ends from t0 (a list: t0, then one per step).
+      steps: Each step's interpolant, in order.
+      status: None while running, True once at t_end, False where the step size fell below the
+        spacing of floats.
+      message: Why it stopped (None while running).
     """
-    tab = _table()
-    if tab is None:
-        return _scipy_solve(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
-    t0, t_end = float(t0), float(t_end)
-    if not t_end > t0:
-        raise ValueError(f"t_end must be after t0, got [{t0}, {t_end}]")
-    y = np.asarray(y0, dtype=float)
-    rtol, atol = max(rtol, 100 * np.finfo(float).eps), np.asarray(atol)  # SciPy's floor on rtol
 
-    def fun(t, state):
-        return np.asarray(rhs(t, state), dtype=float)
+    def __init__(self, rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
+                 rtol: float, atol: float):
+        tab = _table()
+        if tab is None:
+            raise RuntimeError("SciPy's DOP853 table was not found: use nhsim.dop853.stepper")
+        t0, t_end = float(t0), float(t_end)
+        if not t_end > t0:
+            raise ValueError(f"t_end must be after t0, got [{t0}, {t_end}]")
+        self.tab, self.t_end = tab, t_end
+        self.y = np.asarray(y0, dtype=float)
+        self.rtol, self.atol = max(rtol, 100 * np.finfo(float).eps), np.asarray(atol)  # SciPy's floor on rtol
 
-    direction = np.sign(t_end - t0)
-    n = y.size
-    f = fun(t0, y)
-    h_abs = _initial_step(fun, t0, y, t_end, f, direction, rtol, atol)
-    K_ext = np.empty((tab.N_STAGES_EXTENDED, n))
-    K = K_ext[:tab.N_STAGES + 1]
-    t, ts, steps = t0, [t0], []
-    while t != t_end:
+        def fun(t, state):
+            return np.asarray(rhs(t, state), dtype=float)
+
+        self.fun = fun
+        self.direction = np.sign(t_end - t0)
+        n = self.y.size
+        self.f = fun(t0, self.y)
+        self.h_abs = _initial_step(fun, t0, self.y, t_end, self.f, self.direction, self.rtol, self.atol)
+        self.K_ext = np.empty((tab.N_STAGES_EXTENDED, n))
+        self.K = self.K_ext[:tab.N_STAGES + 1]
+        self.t, self.ts, self.steps = t0, [t0], []
+        self.status: bool | None = None
+        self.message: str | None = None
+
+    def step(self) -> None:
+        """Takes one accepted step (or stops: :attr:`status` False), unless already stopped."""
+        if self.status is not None:
+            return
+        tab, fun, direction, rtol, atol = self.tab, self.fun, self.direction, self.rtol, self.atol
+        t, y, f, h_abs, t_end, K, K_ext = self.t, self.y, self.f, self.h_abs, self.t_end, self.K, self.K_ext
+        n = y.size
         min_step = 10 * np.abs(np.nextafter(t, direction * np.inf) - t)
         h_abs = min_step if h_abs < min_step else h_abs
         rejected = False
         while True:
             if h_abs < min_step:
-                return Solution(np.array(ts), tuple(steps), y, False, TOO_SMALL_STEP)
+                self.h_abs, self.status, self.message = h_abs, False, TOO_SMALL_STEP
+                return
             t_new = t + h_abs * direction
             if direction * (t_new - t_end) > 0:
                 t_new = t_end
@@ -211,10 +235,81 @@ def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: floa
         F[1] = h * K_ext[0] - delta
         F[2] = 2 * delta - h * (f_new + K_ext[0])
         F[3:] = h * np.dot(tab.D, K_ext)
-        steps.append(_Step(t, t_new, y, F))
-        ts.append(t_new)
-        t, y, f = t_new, y_new, f_new
-    return Solution(np.array(ts), tuple(steps), y, True, FINISHED)
+        self.steps.append(_Step(t, t_new, y, F))
+        self.ts.append(t_new)
+        self.t, self.y, self.f, self.h_abs = t_new, y_new, f_new, h_abs
+        if t_new == t_end:
+            self.status, self.message = True, FINISHED
+
+    def __call__(self, t: float) -> np.ndarray:
+        """(n,) the interpolated state at time t, as :meth:`Solution.__call__` (after a first step)."""
+        i = bisect.bisect_left(self.ts, t)
+        return self.steps[min(max(i - 1, 0), len(self.steps) - 1)](t)
+
+    def solution(self) -> Solution:
+        """The steps so far as a :class:`Solution` (``success`` True once at t_end)."""
+        return Solution(np.array(self.ts), tuple(self.steps), self.y, self.status is True,
+                        self.message or "The solver has not reached the end of the integration interval.")
+
+
+def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
+          rtol: float, atol: float):
+    """Integrates y' = rhs(t, y) from t0 to t_end with DOP853 and dense output.
+
+    Args:
+      rhs: f(t, y) -> (n,) for a (n,) state.
+      t0, t_end: The interval (s), t_end > t0.
+      y0: (n,) finite initial state.
+      rtol: Relative tolerance (at least 100 machine epsilons).
+      atol: Absolute tolerance.
+
+    Returns:
+      A :class:`Solution` (or, where SciPy's table is not found, an object with the same
+      ``t_max``, ``y_end``, ``success``, ``message`` and call, from SciPy's ``solve_ivp``).
+    """
+    if _table() is None:
+        return _scipy_solve(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
+    run = Stepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
+    while run.status is None:
+        run.step()
+    return run.solution()
+
+
+def stepper(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
+            rtol: float, atol: float):
+    """A :class:`Stepper`, or where SciPy's table is not found one with the same attributes and
+    calls over SciPy's own ``DOP853`` (the steps ``solve_ivp`` takes)."""
+    if _table() is None:
+        return _ScipyStepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
+    return Stepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
+
+
+class _ScipyStepper:
+    """:class:`Stepper`'s interface over ``scipy.integrate.DOP853``, stepped as ``solve_ivp`` steps it."""
+
+    def __init__(self, rhs, t0, t_end, y0, *, rtol, atol):
+        from scipy.integrate import DOP853
+
+        self.solver = DOP853(rhs, float(t0), np.asarray(y0, dtype=float), float(t_end), rtol=rtol, atol=atol)
+        self.t, self.y, self.ts, self.steps = float(t0), self.solver.y, [float(t0)], []
+        self.status, self.message = None, None
+
+    def step(self) -> None:
+        if self.status is not None:
+            return
+        message = self.solver.step()
+        if self.solver.status == "failed":
+            self.status, self.message = False, message
+            return
+        self.steps.append(self.solver.dense_output())
+        self.t, self.y = float(self.solver.t), self.solver.y
+        self.ts.append(self.t)
+        if self.solver.status == "finished":
+            self.status, self.message = True, FINISHED
+
+    def __call__(self, t: float) -> np.ndarray:
+        i = bisect.bisect_left(self.ts, t)
+        return self.steps[min(max(i - 1, 0), len(self.steps) - 1)](t)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,20 @@ from controllers.base import Planner, check_planner_output
 from nhsim import dop853
 from nhsim.errors import SimulationError
 
-__all__ = ["DenseIntegrator", "BatchIntegrator", "Prescribed", "closed_loop", "command_each"]
+__all__ = ["DenseIntegrator", "BatchIntegrator", "Prescribed", "TooStiff", "closed_loop", "command_each",
+           "MIN_STEPS", "MIN_MEAN_STEP"]
+
+
+class TooStiff(SimulationError):
+    """The ideal plant's closed loop is too stiff for its explicit integrator (a gain far above the
+    motion's rates): it stopped after bounded work instead of stepping for hours."""
+
+
+# The explicit integrator's work between two requested times: at most MIN_STEPS steps plus one per
+# MIN_MEAN_STEP seconds of the interval. The built-in scenarios take at most 61 steps in any 10 ms
+# (the book's gains, breakpoints and turns included): a closed loop needing steps under 10 us on
+# average is one no planner period resolves (ddr-polar with k2 = 1e9 steps in nanoseconds).
+MIN_STEPS, MIN_MEAN_STEP = 1_000, 1e-5
 
 
 class DenseIntegrator:
@@ -25,7 +38,10 @@ class DenseIntegrator:
 
     The integrator runs uninterrupted across sample times (states between steps come from its
     7th-order dense output) and restarts only at breakpoints, where the right-hand side may
-    jump, or after ``horizon`` seconds, so no step crosses a jump.
+    jump, or after ``horizon`` seconds, so no step crosses a jump. It steps only as far as the
+    latest time asked for (the step that covers it), never on to the chunk's end, so nothing after
+    a run's end is integrated, or can fail it; the steps taken are those of integrating each chunk
+    whole (:class:`nhsim.dop853.Stepper`), bit for bit.
 
     Args:
       rhs: f(t, y) -> y' for one robot, (n,) -> (n,).
@@ -45,28 +61,46 @@ class DenseIntegrator:
         self.rhs, self.label, self.horizon, self.rtol, self.atol = rhs, label, horizon, rtol, atol
         self.breakpoints = tuple(breakpoints)
         self._chunk = None
-        self._end = np.asarray(start, dtype=float)
+        self._start = np.asarray(start, dtype=float)
+        self._asked = 0.0  # the latest time asked for
 
     def __call__(self, t: float) -> np.ndarray:
         """(n,) state at time t (s); t must not precede the start of the current chunk.
 
         Raises:
           SimulationError: the integration failed or left the finite numbers (time in the message).
+          TooStiff: more than ``MIN_STEPS + (t - t_previous) / MIN_MEAN_STEP`` steps since the time
+            asked before (a closed loop far stiffer than the motion).
         """
-        while self._chunk is None or t > self._chunk.t_max:
-            self._integrate_chunk()
-        return self._end if t == self._chunk.t_max else self._chunk(t)
+        budget, taken = MIN_STEPS + max(0.0, t - self._asked) / MIN_MEAN_STEP, 0
+        while self._chunk is None or t > self._chunk.t:
+            if self._chunk is None or self._chunk.status:
+                self._start_chunk()
+                continue
+            self._chunk.step()
+            taken += 1
+            chunk = self._chunk
+            if chunk.status is False or not np.all(np.isfinite(chunk.y)):
+                reason = chunk.message if chunk.status is False else "the state left the finite numbers"
+                raise SimulationError(f"{self.label} diverged at t={chunk.t:.4f} s: {reason}")
+            if taken > budget:
+                span = chunk.t - self._asked
+                raise TooStiff(f"{self.label} is too stiff to integrate at t={chunk.t:.4g} s: {taken} DOP853 steps "
+                               f"in {span:.3g} s (steps of {span / taken:.2g} s on average, under the "
+                               f"{MIN_MEAN_STEP:g} s it allows) on the way to t={t:.4g} s")
+        self._asked = max(self._asked, t)
+        chunk = self._chunk
+        if not chunk.steps:  # t is the chunk's start (t = 0): its start state, as the first step's interpolant gives
+            return chunk.y.copy()
+        return chunk.y if chunk.status and t == chunk.t else chunk(t)  # a chunk's end: its last step's state
 
-    def _integrate_chunk(self) -> None:
-        """Integrates from the end of the last chunk to the next breakpoint or ``horizon`` on."""
-        t0 = 0.0 if self._chunk is None else self._chunk.t_max
+    def _start_chunk(self) -> None:
+        """Starts a chunk at the end of the last one (its state there), to the next breakpoint or
+        ``horizon`` on."""
+        t0, y0 = (0.0, self._start) if self._chunk is None else (self._chunk.t, self._chunk.y)
         later = [b for b in self.breakpoints if b > t0 + 1e-12]
         t_end = min([t0 + self.horizon] + later)
-        sol = dop853.solve(self.rhs, t0, t_end, self._end, rtol=self.rtol, atol=self.atol)
-        if not sol.success or not np.all(np.isfinite(sol.y_end)):
-            raise SimulationError(f"{self.label} diverged at t={sol.t_max:.4f} s: {sol.message}")
-        self._chunk, self._end = sol, sol.y_end
-
+        self._chunk = dop853.stepper(self.rhs, t0, t_end, y0, rtol=self.rtol, atol=self.atol)
 
 
 class BatchIntegrator:

@@ -11,6 +11,7 @@ import numpy as np
 
 from controllers.base import Planner, check_planner_output
 from nhsim.floors import Floor, floor_values, friction_under, parse_floor
+from nhsim.integrate import TooStiff
 from nhsim.edits import (ModelEdits, apply_wheel_radius_error, chassis_values, check_motor, check_wheel_radius_error,
                          motor_values)
 from nhsim.loop import (check_batch, check_duration, check_run_work, check_timing, planner_period,
@@ -179,12 +180,15 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     duration = check_timing(duration, dt, exact=given)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
-    one, one_ideal, wall = simulate_against_ideal(
-        plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch, feedback=feedback,
-                                   encoder_noise=encoder_noise, seed=seed,
-                                   wheel_positions=floor is not None and bool(floor.patches)),
-        IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration, period=period,
-        progress=progress)
+    try:
+        one, one_ideal, wall = simulate_against_ideal(
+            plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch, feedback=feedback,
+                                       encoder_noise=encoder_noise, seed=seed,
+                                       wheel_positions=floor is not None and bool(floor.patches)),
+            IdealPlant(robot_, **robot_.ideal_options(planner)), planner, start=start, duration=duration,
+            period=period, progress=progress)
+    except TooStiff as e:
+        raise TooStiff(f"{e}; {stiffness_hint(spec, params, planner)}") from None
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall, floor=floor)
 
@@ -272,6 +276,20 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     if spec.extra_metrics is not None:
         metrics.update(spec.extra_metrics(hooks, trajectory, one_ideal))
     return RunResult(metrics=metrics, trajectory=trajectory, plotter=robot.plotter)
+
+
+def stiffness_hint(spec: Scenario, given: dict[str, Any], planner: Planner) -> str:
+    """What to look at when the ideal plant finds the closed loop too stiff: the planner's parameters
+    the caller set (the torque stack's act on physics only), else its gains."""
+    stack = {p.name for p in spec.stack}
+    own = {name: value for name, value in given.items() if name not in stack}
+    if own:
+        listed = ", ".join(f"{name}={value:g}" if isinstance(value, (int, float)) else f"{name}={value!r}"
+                           for name, value in own.items())
+        return f"the closed loop's rates come from the parameters set: look at {listed}"
+    if spec.name == "custom":
+        return f"look at the gains of {type(planner).__name__}.command"
+    return f"look at {spec.name}'s gains ('nhsim describe {spec.name}')"
 
 
 def check_reference(planner: Planner, t: np.ndarray) -> np.ndarray | None:

@@ -241,3 +241,96 @@ def test_a_planner_output_of_the_wrong_shape_is_named_with_both_shapes(planner, 
     """They were bare numpy errors ("operands could not be broadcast together with shapes (1,3) (1,2)")."""
     with pytest.raises(ValueError, match=words):
         nhsim.run(planner, duration=1.0, plant=plant)
+
+
+# -- 13: the ideal plant integrates to the run's end only -----------------------------------------
+
+class Blowup(Planner):
+    """v = 0.1 / (1.5 - t): finite until 1.5 s, infinite there."""
+
+    def command(self, t, pose, internal):
+        return np.tile([0.1 / (1.5 - t), 0.0], (len(pose), 1))
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "ideal"])
+def test_a_run_is_not_refused_for_a_divergence_after_its_end(plant):
+    """The ideal plant integrated in 2 s chunks, past a 1 s run's end into the command's pole at 1.5 s:
+    "ideal plant diverged at t=1.5000 s". It now steps only as far as the run's end."""
+    result = nhsim.run(Blowup(), duration=1.0, plant=plant)
+    assert result.trajectory["q_ideal"][-1, 0] == pytest.approx(0.1 * np.log(3.0), rel=1e-9)  # int 0.1/(1.5-t)
+
+
+def test_stepping_to_each_time_asked_is_integrating_the_chunk_whole_bit_for_bit():
+    """The integrator stops at the step that covers the latest time asked: its steps are a prefix of
+    integrating the whole 2 s chunk, and its states at the times asked equal that solution's."""
+    from nhsim import dop853
+    from nhsim.integrate import DenseIntegrator
+
+    f = lambda t, y: np.array([y[1], -y[0] + 0.3 * np.sin(3 * t)])
+    ode = DenseIntegrator(f, start=np.array([1.0, 0.0]), label="oscillator", rtol=1e-11, atol=1e-12)
+    times = np.linspace(0.0, 1.3, 14)
+    states = [ode(t) for t in times]
+    whole = dop853.solve(f, 0.0, 2.0, np.array([1.0, 0.0]), rtol=1e-11, atol=1e-12)
+    taken = np.array(ode._chunk.ts)
+    assert taken[-1] >= 1.3 and len(taken) < len(whole.ts)
+    np.testing.assert_array_equal(taken, whole.ts[:len(taken)])
+    for t, y in zip(times, states):
+        np.testing.assert_array_equal(y, whole(t) if t > 0 else np.array([1.0, 0.0]))
+
+
+# -- 14: a closed loop too stiff for the ideal plant ----------------------------------------------
+
+def test_a_stiff_closed_loop_stops_in_bounded_work_with_one_line():
+    """y' = -1e9 y needs DOP853 steps of nanoseconds: the integrator stops after its budget (1000 steps
+    plus one per 10 us asked for) with TooStiff, a SimulationError, instead of stepping for hours."""
+    from nhsim.integrate import MIN_STEPS, DenseIntegrator, TooStiff
+    from nhsim.errors import SimulationError
+
+    calls = []
+
+    def f(t, y):
+        calls.append(t)
+        return -1e9 * y
+
+    ode = DenseIntegrator(f, start=np.ones(1), label="ideal plant", rtol=1e-11, atol=1e-12)
+    with pytest.raises(TooStiff, match=r"^ideal plant is too stiff to integrate at t=\S+ s: 1101 DOP853 steps in "
+                                       r"\S+ s \(steps of \S+ s on average, under the 1e-05 s it allows\) on the way "
+                                       r"to t=0\.001 s$"):
+        ode(0.001)
+    assert issubclass(TooStiff, SimulationError) and len(calls) < 20 * (MIN_STEPS + 101)
+
+
+def test_stiff_gains_on_the_ideal_plant_stop_naming_the_gain_set():
+    """nhsim.run("ddr-polar", k2=1e9) stepped for hours with no message."""
+    from nhsim.integrate import TooStiff
+
+    with pytest.raises(TooStiff) as raised:
+        nhsim.run("ddr-polar", k2=1e9, plant="ideal")
+    message = str(raised.value)
+    assert message.startswith("ideal plant is too stiff to integrate at t=") and "\n" not in message
+    assert message.endswith("the closed loop's rates come from the parameters set: look at k2=1e+09")
+
+
+def test_the_built_in_scenarios_stay_far_inside_the_stiffness_budget():
+    """The budget is the work of a closed loop no planner period resolves; the book's scenarios take
+    at most 56 steps between two samples (ddr-sinusoid), ddr-polar with k2 = 1e4 (1e4 times the book's)
+    33 and with k2 = 1e5 167."""
+    from nhsim import integrate
+
+    most = []
+    original = integrate.DenseIntegrator.__call__
+
+    def counting(self, t):
+        before = None if self._chunk is None else (self._chunk, len(self._chunk.steps))
+        out = original(self, t)
+        chunk = self._chunk
+        most.append(len(chunk.steps) - (before[1] if before is not None and before[0] is chunk else 0))
+        return out
+
+    integrate.DenseIntegrator.__call__ = counting
+    try:
+        nhsim.run("ddr-sinusoid", plant="ideal")
+        nhsim.run("ddr-polar", plant="ideal", k2=1e4, duration=0.1)
+    finally:
+        integrate.DenseIntegrator.__call__ = original
+    assert 30 < max(most) < integrate.MIN_STEPS / 5
