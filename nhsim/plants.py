@@ -129,6 +129,54 @@ def open_loop_reference(robot: Robot, planner: Planner, start: np.ndarray) -> tu
     return tuple(coords)
 
 
+SETTLE_S = 0.1  # the settle a robot whose wheels touch nothing at its start gets before it is refused (5 cm of fall)
+
+
+def idle_wheels(robot: Robot, data: mujoco.MjData) -> list[str]:
+    """The robot's wheel geoms (``Roles.wheel_geoms``) in contact with nothing outside the robot itself
+    (a floor, a patch, any body of another tree) in ``data``'s contacts."""
+    model = robot.model
+    wheels = {model.geom(name).id: name for name in robot.roles.wheel_geoms}
+    root = model.body_rootid[model.geom_bodyid]
+    touching = set()
+    for g1, g2 in zip(data.contact.geom1[:data.ncon], data.contact.geom2[:data.ncon]):
+        if root[g1] != root[g2]:
+            touching.update((int(g1), int(g2)))
+    return [name for i, name in wheels.items() if i not in touching]
+
+
+def check_wheel_contact(robot: Robot, start: np.ndarray) -> None:
+    """Refuses, before any simulation, a robot whose wheels touch nothing at its start configurations
+    (no floor, or the robot above it), on a scratch ``MjData``: at the start, or else after
+    :data:`SETTLE_S` of settling with zero controls (a model built a little above its floor). A
+    robot without wheels (the hopper, in flight) passes.
+
+    Raises:
+      ValueError: one line naming the wheel geoms that touch nothing and the start.
+    """
+    if not robot.roles.wheel_geoms:
+        return
+    model = robot.model
+    data = mujoco.MjData(model)
+    access = robot.attach(Views(data, batch=False, model=model))
+    for row in np.unique(start, axis=0):
+        mujoco.mj_resetData(model, data)
+        access.place(row[None])
+        mujoco.mj_forward(model, data)
+        idle = idle_wheels(robot, data)
+        if idle:
+            mujoco.mj_step(model, data, max(1, int(round(SETTLE_S / model.opt.timestep))))
+            idle = idle_wheels(robot, data)
+        if idle:
+            source = robot.source_file
+            where = f"the {robot.name} model" if source is None else f"your {robot.name} model {source}"
+            pose = ", ".join(f"{v:g}" for v in row)
+            raise ValueError(f"{where}: wheel geom{'s' if len(idle) > 1 else ''} {', '.join(idle)} touch"
+                             f"{'' if len(idle) > 1 else 'es'} nothing at the start q = ({pose}), nor after "
+                             f"{SETTLE_S:g} s of settling: the robot cannot drive; put its wheels on a floor "
+                             f"(is the floor missing, or the robot above it?)")
+
+
 def _rows(value: np.ndarray | None, batch: int) -> np.ndarray | None:
     """A planner's (r,) value for every robot of a batch, (B, r); None stays None."""
     return None if value is None else np.repeat(np.asarray(value, dtype=float)[None], batch, axis=0)
@@ -524,6 +572,7 @@ class MujocoPlant:
         if len(start) != self.size:
             raise ValueError(f"{len(start)} start configurations for a batch of {self.size}")
         self.robot.check_physics_start(start)
+        check_wheel_contact(self.robot, start)
         check_command(planner, self.robot, start)
         open_loop_reference(self.robot, planner, start)
         self.backend.reset(lambda: self.access.place(start))

@@ -19,7 +19,7 @@ from nhsim.loop import (check_batch, check_duration, check_run_work, check_timin
 from nhsim.metrics import run_header, run_timing
 from nhsim.models import load_model, load_spec
 from nhsim.params import Param, resolve
-from nhsim.plants import IdealPlant, MujocoPlant, check_feedback
+from nhsim.plants import IdealPlant, MujocoPlant, check_feedback, check_wheel_contact
 from nhsim.results import RunResult
 from nhsim.robots import ROBOT_CLASSES, Robot, describe, robot_class
 from nhsim.scenario import Scenario
@@ -180,6 +180,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     duration = check_timing(duration, dt, exact=given)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
+    if plant == "mujoco":  # before the progress bar: the physics plant's reset checks it again
+        check_wheel_contact(robot_, robot_.check_start(start))
     try:
         one, one_ideal, wall = simulate_against_ideal(
             plant, lambda: MujocoPlant(robot_, robot_.make_layer(values), batch=batch, feedback=feedback,

@@ -334,3 +334,60 @@ def test_the_built_in_scenarios_stay_far_inside_the_stiffness_budget():
     finally:
         integrate.DenseIntegrator.__call__ = original
     assert 30 < max(most) < integrate.MIN_STEPS / 5
+
+
+# -- 4: a robot whose wheels touch nothing --------------------------------------------------------
+
+def _tendon_ddr(tmp_path, edit: str):
+    """tests/models/tendon_ddr.xml edited through MjSpec: without its floor, or raised 0.5 m above it."""
+    import mujoco
+    from nhsim.robots import DifferentialDrive
+
+    spec = mujoco.MjSpec.from_file("tests/models/tendon_ddr.xml")
+    if edit == "no floor":
+        spec.delete(spec.geom("ground"))
+    elif edit == "raised":
+        hull = spec.body("hull")
+        hull.pos = [hull.pos[0], hull.pos[1], hull.pos[2] + 0.5]
+    elif edit == "a little above":  # 2 mm: it settles onto the floor
+        hull = spec.body("hull")
+        hull.pos = [hull.pos[0], hull.pos[1], hull.pos[2] + 0.002]
+    path = tmp_path / "ddr.xml"
+    path.write_text(spec.to_xml())
+    return DifferentialDrive.from_mjcf(path, wheels=("spin_r", "spin_l")), path
+
+
+@pytest.mark.parametrize("edit", ["no floor", "raised"])
+def test_a_robot_whose_wheels_touch_nothing_is_refused_naming_them(tmp_path, edit):
+    """It ran and wrote metrics (13 m of "drift" for a robot in the air)."""
+    robot, path = _tendon_ddr(tmp_path, edit)
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", robot=robot, tf=1.0)
+    assert str(raised.value) == (f"your ddr model {path}: wheel geoms contact_r, contact_l touch nothing at the "
+                                 f"start q = (0, 0, 0), nor after 0.1 s of settling: the robot cannot drive; put its "
+                                 f"wheels on a floor (is the floor missing, or the robot above it?)")
+
+
+def test_a_robot_built_a_little_above_its_floor_settles_onto_it_and_runs(tmp_path):
+    robot, _ = _tendon_ddr(tmp_path, "a little above")
+    assert nhsim.run("ddr-flatness", robot=robot, tf=1.0).metrics["duration_s"] == pytest.approx(2.0)
+
+
+def test_the_physics_plant_itself_refuses_wheels_in_the_air(tmp_path):
+    """The check is the plant's (a sweep's batches meet it too), on every start of a batch."""
+    from nhsim.plants import MujocoPlant
+    from planners import Constant
+
+    robot, _ = _tendon_ddr(tmp_path, "no floor")
+    layer = robot.make_layer({"inner": "pid", "kp_w": 0.8, "ki_w": 8.0, "kd_w": 0.0, "k_fl": 20.0})
+    with pytest.raises(ValueError, match="touch nothing at the start"):
+        MujocoPlant(robot, layer, batch=2).reset(np.zeros((2, 3)), Constant(0.1, 0.0))
+
+
+def test_the_hopper_has_no_wheels_and_flies():
+    """No floor, no wheels: the contact check passes it by."""
+    from nhsim.robots import describe
+
+    hopper = describe("hopper", nhsim.load_model("hopper"))
+    assert hopper.roles.wheel_geoms == () and hopper.roles.floor is None
+    assert nhsim.run("hopper-reorient", duration=0.5).metrics["duration_s"] == pytest.approx(0.5)
