@@ -118,6 +118,10 @@ def _scaled():
 
 def _handler(args) -> int:
     _check_combination(args)
+    if args.out is not None:  # a file that cannot be written is refused before the analysis runs
+        from nhsim.results import check_output_file
+
+        check_output_file(args.out)
     if args.bracket:
         return _sweep(args)
     if args.constraint:

@@ -502,6 +502,7 @@ def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Ca
     import matplotlib.pyplot as plt
 
     from nhsim.progress import Bar
+    from nhsim.folders import check_output_folder
     from nhsim.results import atomic_write, check_writable, folder_lock, remove_strays
 
     names = list(FIGURES) if only is None else list(only)
@@ -510,6 +511,7 @@ def make_figures(out: str | Path, *, only: list[str] | None = None, progress: Ca
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
+    check_output_folder(out, command="figures")  # not a run's or a sweep's folder
     out = check_writable(out)
     out.mkdir(parents=True, exist_ok=True)
     runs, paths = _Runs(), []

@@ -315,7 +315,7 @@ def test_analyze_out_that_cannot_be_written_is_one_line(tmp_path):
     afile = tmp_path / "notes.txt"
     afile.write_text("mine")
     done = nhsim_cli("analyze", "ddr", "--out", str(afile / "out.json"))
-    assert done.returncode != 0
+    assert done.returncode == 2  # refused before the analysis runs
     assert str(afile) in one_line(done.stderr)
     assert afile.read_text() == "mine"
 
@@ -404,3 +404,14 @@ def test_counts_are_written_alike_done_and_total():
     with Bar(2.0, desc="physics", unit="s", enabled=True, stream=stream) as bar:
         bar.set(2.0)
     assert "2.0/2.0 s" in stream.getvalue() and "2/2.0" not in stream.getvalue()
+
+
+def test_figures_into_a_run_folder_is_refused_and_mixes_nothing(tmp_path):
+    """Issue 22, defect 10: ``nhsim figures --out RUN`` mixed its PNGs into a run's folder; it is
+    refused in one line before any figure is drawn, the run's files as they were."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.json").write_text("{}")
+    done = nhsim_cli("figures", "--only", "fig14_10", "--out", str(run))
+    assert done.returncode == 2 and "holds a run (metrics.json)" in one_line(done.stderr)
+    assert sorted(p.name for p in run.iterdir()) == ["metrics.json"]
