@@ -28,6 +28,9 @@ REPO = Path(__file__).resolve().parents[1]
 RUN = ["run", "ddr-flatness", "--set", "tf=2", "--duration", "2"]
 SWEEP = ["sweep", "ddr-flatness", "--param", "friction=0.5,1.0", "--set", "tf=1", "--set", "settle=0.1",
          "--no-progress"]
+# Two points on the ideal plant (fast), which refuses physics-only axes such as friction.
+SWEEP_IDEAL = ["sweep", "ddr-flatness", "--param", "tf=1,0.9", "--set", "settle=0.1", "--plant", "ideal",
+               "--no-progress"]
 
 
 def nhsim_cli(*args, cwd=None, timeout=120):
@@ -178,7 +181,7 @@ def test_a_cut_results_csv_drops_the_cut_row_and_reruns_it(tmp_path, capfd, cut)
     traceback): the row fails its checksum, a one-line notice names it, the resume runs it
     again, and the file ends as an uninterrupted sweep's."""
     out = tmp_path / "s"
-    args = [*SWEEP, "--plant", "ideal", "--out", str(out)]
+    args = [*SWEEP_IDEAL, "--out", str(out)]
     assert main(args) == 0
     whole = (out / "results.csv").read_bytes()
     last = whole.rstrip(b"\n").rsplit(b"\n", 1)[1]
@@ -196,24 +199,24 @@ def test_a_cut_results_csv_drops_the_cut_row_and_reruns_it(tmp_path, capfd, cut)
 
 def test_a_sweep_folder_of_the_previous_row_format_is_refused_with_what_to_do(tmp_path, capsys):
     out = tmp_path / "s"
-    assert main([*SWEEP, "--plant", "ideal", "--out", str(out)]) == 0
+    assert main([*SWEEP_IDEAL, "--out", str(out)]) == 0
     meta = json.loads((out / "sweep.json").read_text())
     (out / "sweep.json").write_text(json.dumps({**meta, "format": 2}))
     capsys.readouterr()
-    assert main([*SWEEP, "--plant", "ideal", "--out", str(out)]) == 2
+    assert main([*SWEEP_IDEAL, "--out", str(out)]) == 2
     line = one_line(capsys.readouterr().err)
     assert "format 2: rows without checksums" in line and "format 3" in line and "new --out" in line
 
 
 def test_a_resumed_sweep_removes_temporary_files_of_killed_writes(tmp_path):
     out = tmp_path / "s"
-    args = [*SWEEP, "--plant", "ideal", "--out", str(out)]
+    args = [*SWEEP_IDEAL, "--out", str(out)]
     assert main(args) == 0
-    strays = [".drift_vs_friction.png.k1ll3d.tmp", ".results.csv.k1ll3d.tmp", ".sweep.json.k1ll3d.tmp"]
+    strays = [".drift_vs_tf.png.k1ll3d.tmp", ".results.csv.k1ll3d.tmp", ".sweep.json.k1ll3d.tmp"]
     for name in strays:
         (out / name).write_bytes(b"partial")
     assert main(args) == 0
-    assert sorted(p.name for p in out.iterdir()) == [".sweep.lock", "drift_vs_friction.png", "results.csv",
+    assert sorted(p.name for p in out.iterdir()) == [".sweep.lock", "drift_vs_tf.png", "results.csv",
                                                       "sweep.json"]
 
 
