@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 import mujoco
@@ -129,7 +130,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
       seed: The encoder noise's seed (a whole number, numpy's too). A noise or a seed other than 0
         is refused without odometry, and every option from ``friction`` to ``seed`` on the ideal
         plant (:data:`PHYSICS_OPTIONS`): they would not apply.
-      duration: Simulated time (s); default the scenario's. Required for a user's planner.
+      duration: Simulated time (s), a whole number of physics steps (2 ms; else refused, naming the
+        two nearest); default the scenario's (from its parameters, ending at the nearest step).
+        Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
       progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
       **params: Scenario parameters by the book's symbols (``nhsim describe NAME``).
@@ -286,8 +289,8 @@ def stiffness_hint(spec: Scenario, given: dict[str, Any], planner: Planner) -> s
     stack = {p.name for p in spec.stack}
     own = {name: value for name, value in given.items() if name not in stack}
     if own:
-        listed = ", ".join(f"{name}={value:g}" if isinstance(value, (int, float)) else f"{name}={value!r}"
-                           for name, value in own.items())
+        listed = ", ".join(f"{name}={value:g}" if isinstance(value, numbers.Real) and not isinstance(value, bool)
+                           else f"{name}={value!r}" for name, value in own.items())
         return f"the closed loop's rates come from the parameters set: look at {listed}"
     if spec.name == "custom":
         return f"look at the gains of {type(planner).__name__}.command"
