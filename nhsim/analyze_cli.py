@@ -8,6 +8,8 @@ import json
 import math
 from typing import Any
 
+from nhsim.params import float_from_text, number_option as number, whole_option as whole
+
 __all__ = ["add_parser"]
 
 _DESCRIPTION = """\
@@ -49,14 +51,14 @@ def add_parser(subparsers) -> None:
     p.add_argument("--bracket", action="store_true", help="run the ddr-bracket eps sweep")
     p.add_argument("--plant", default=None, choices=("mujoco", "ideal"), help="plant of the sweep (default mujoco)")
     p.add_argument("--eps", default=None, help="comma-separated eps of the sweep (default 0.025..1.6)")
-    p.add_argument("--friction", type=float, default=None, help="wheel-floor friction of the sweep (default 1.0)")
+    p.add_argument("--friction", type=number, default=None, help="wheel-floor friction of the sweep (default 1.0)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="ddr-bracket parameter of the sweep (repeatable)")
     p.set_defaults(func=_handler)
 
 
 def _floats(text: str, what: str) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",")]
+        values = [float_from_text(v) for v in text.split(",")]
     except ValueError:
         raise ValueError(f"{what} must be comma-separated numbers, got {text!r}") from None
     if not all(math.isfinite(v) for v in values):

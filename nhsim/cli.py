@@ -9,6 +9,8 @@ import signal
 import sys
 from pathlib import Path
 
+from nhsim.params import number_option as number, whole_option as whole
+
 __all__ = ["main"]
 
 EXIT_USAGE, EXIT_FAILED = 2, 1
@@ -28,8 +30,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _fractions(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(v) for v in text.split(","))
-    except ValueError:
+        return tuple(number(v) for v in text.split(","))
+    except (ValueError, argparse.ArgumentTypeError):
         raise argparse.ArgumentTypeError(f"takes fractions separated by commas, e.g. 0.01,-0.01, got {text!r}") from None
 
 
@@ -100,9 +102,9 @@ def add_drift_options(p: argparse.ArgumentParser, *, each: str = "") -> None:
                    help=each + "wheel motors: ideal torque motors (default) or DC motors through a current-mode driver")
     p.add_argument("--feedback", default=None, choices=("truth", "odometry"),
                    help=each + "pose the planner reads: MuJoCo's (default) or dead reckoning of the wheel encoders")
-    p.add_argument("--encoder-noise", type=float, default=None, metavar="RAD",
+    p.add_argument("--encoder-noise", type=number, default=None, metavar="RAD",
                    help="with --feedback odometry: Gaussian noise on each encoder reading (rad)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the encoder noise")
+    p.add_argument("--seed", type=whole, default=None, help="seed of the encoder noise")
 
 
 def drift_options(args) -> dict:
@@ -190,15 +192,15 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a scenario and write metrics.json, trajectory.npz, plot.png")
     r.add_argument("scenario")
     r.add_argument("--plant", default="mujoco", choices=("mujoco", "ideal"))
-    r.add_argument("--friction", type=float, default=None, help="wheel-floor friction coefficient (default 1.0)")
-    r.add_argument("--mass", type=float, default=None, metavar="KG",
+    r.add_argument("--friction", type=number, default=None, help="wheel-floor friction coefficient (default 1.0)")
+    r.add_argument("--mass", type=number, default=None, metavar="KG",
                    help="chassis mass in kg, inertia scaled with it (default: the model's)")
-    r.add_argument("--damping", type=float, default=None, metavar="NMS",
+    r.add_argument("--damping", type=number, default=None, metavar="NMS",
                    help="wheel-joint viscous damping in N m s/rad, >= 0 (default: the model's)")
-    r.add_argument("--com-offset", type=float, default=None, metavar="M",
+    r.add_argument("--com-offset", type=number, default=None, metavar="M",
                    help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
     add_drift_options(r)
-    r.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    r.add_argument("--duration", type=number, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r)
     from nhsim.progress import add_progress_flags
@@ -207,10 +209,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output folder (default renders/SCENARIO)")
     r.add_argument("--video", action="store_true", help="also write video.mp4 (offscreen, MUJOCO_GL=egl by default)")
     r.add_argument("--size", default=None, metavar="WxH", help="video frame size in pixels (default 640x480)")
-    r.add_argument("--fps", type=float, default=None, help="video frames per second (default 30)")
-    r.add_argument("--speed", type=float, default=None, help="simulated seconds per video second (default 1)")
+    r.add_argument("--fps", type=number, default=None, help="video frames per second (default 30)")
+    r.add_argument("--speed", type=number, default=None, help="simulated seconds per video second (default 1)")
     r.add_argument("--camera", default=None, choices=("follow", "overhead"), help="video camera (default follow)")
-    r.add_argument("--workers", type=int, default=None, help="video render processes (default: one per core)")
+    r.add_argument("--workers", type=whole, default=None, help="video render processes (default: one per core)")
     r.set_defaults(func=_cmd_run)
     for module in _COMMANDS:
         importlib.import_module(module).add_parser(sub)

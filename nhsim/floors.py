@@ -19,6 +19,8 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from nhsim.params import float_from_text
+
 __all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values",
            "without_mats", "MAT_PREFIX"]
 
@@ -66,7 +68,7 @@ class Floor:
 
 def _numbers(text: str, item: str, counts: Sequence[int]) -> list[float]:
     try:
-        values = [float(v) for v in text.split(",")]
+        values = [float_from_text(v) for v in text.split(",")]
     except ValueError:
         values = []
     if len(values) not in counts or not all(math.isfinite(v) for v in values):

@@ -6,7 +6,8 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["Param", "resolve", "parse_number"]
+__all__ = ["Param", "resolve", "parse_number", "float_from_text", "int_from_text", "number_option",
+           "whole_option"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +82,45 @@ class Param:
         return f"{self.name:<14} {str(default):<18} {self.unit:<8} {self.doc}{extra}"
 
 
+def float_from_text(text: str) -> float:
+    """``float(text)`` without Python's digit-group underscores ("1_0" would be 10): the one reading
+    of a number typed on the command line (infinities and nan pass, for the caller's check).
+
+    Raises:
+      ValueError: text that is no number, or holds an underscore.
+    """
+    if "_" in text:
+        raise ValueError(f"could not convert string to float: {text!r} (digits only: no underscores)")
+    return float(text)
+
+
+def int_from_text(text: str) -> int:
+    """``int(text)`` without digit-group underscores; raises ValueError as :func:`float_from_text`."""
+    if "_" in text:
+        raise ValueError(f"invalid literal for int(): {text!r} (digits only: no underscores)")
+    return int(text)
+
+
+def number_option(text: str) -> float:
+    """argparse type of a number option: :func:`float_from_text` ("1_0" refused in one line)."""
+    import argparse
+
+    try:
+        return float_from_text(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes a number (digits only), got {text!r}") from None
+
+
+def whole_option(text: str) -> int:
+    """argparse type of a whole-number option: :func:`int_from_text`."""
+    import argparse
+
+    try:
+        return int_from_text(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes a whole number (digits only), got {text!r}") from None
+
+
 def parse_number(name: str, text: str) -> float:
     """A finite number from command-line text, as Python's ``float`` reads it but without its
     digit-group underscores ("1_0" is refused, not read as 10).
@@ -95,7 +135,7 @@ def parse_number(name: str, text: str) -> float:
     if "_" in text:
         raise ValueError(f"{name} must be a number, got {text!r} (digits only: no underscores)")
     try:
-        value = float(text)
+        value = float_from_text(text)
     except ValueError:
         raise ValueError(f"{name} must be a number, got {text!r}") from None
     if not math.isfinite(value):

@@ -61,7 +61,7 @@ from nhsim.folders import check_output_folder
 from nhsim.loop import (check_duration, check_timing, check_work, first_robot, planner_period, sample_times,
                         simulate)
 from nhsim.models import load_model, load_spec, scene_path
-from nhsim.params import Param, resolve
+from nhsim.params import Param, float_from_text, int_from_text, resolve
 from nhsim.plants import IdealPlant, MujocoPlant, SimulationError, check_feedback
 from nhsim.progress import Bar
 from nhsim.results import atomic_write, check_writable, remove_strays, write_json
@@ -122,7 +122,7 @@ class Axis:
 def _number(name: str, text: Any) -> float:
     """A --param value as a float, or the one-line error check_model_value gives a non-number."""
     try:
-        return float(text)
+        return float_from_text(text) if isinstance(text, str) else float(text)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number, got {text!r}") from None
 
@@ -133,7 +133,7 @@ def _numbers(name: str, text: str, check: Callable[[float], Any]) -> list:
         if len(parts) != 3:
             raise ValueError(f"--param {name}: a range is START:STOP:COUNT, got {text!r}")
         try:
-            start, stop, count = float(parts[0]), float(parts[1]), float(parts[2])
+            start, stop, count = (float_from_text(p) for p in parts)
         except ValueError:
             raise ValueError(f"--param {name}: START:STOP:COUNT must be numbers, got {text!r}") from None
         if not (math.isfinite(start) and math.isfinite(stop)):
@@ -204,12 +204,12 @@ def _option_values(name: str, text: str) -> list:
         if name == "encoder_noise":
             return _numbers(name, text, lambda v: _nonnegative(name, _number(name, v)))
         if name == "seed":
-            values = [int(v) for v in text.split(",")]
+            values = [int_from_text(v) for v in text.split(",")]
             if any(v < 0 for v in values):
                 raise ValueError
             return values
         if name == "wheel_radius_error":
-            return [tuple(float(x) for x in part.split(",")) for part in text.split(";")]
+            return [tuple(float_from_text(x) for x in part.split(",")) for part in text.split(";")]
         values = [part.strip() for part in text.split(";")]
         for value in values:
             parse_floor(_option(name, value))
@@ -423,7 +423,7 @@ def check_grid_work(grid: Grid, *, batch: int) -> None:
         given = dict(grid.fixed) | {a.name: v for a, v in zip(scenario_axes, combo)}
         values = resolve(spec.all_params, given, scenario=spec.name)
         duration = spec.duration(values) if grid.duration is None else float(grid.duration)
-        duration = check_timing(check_duration(duration), dt)  # where the run ends, and
+        duration = check_timing(check_duration(duration), dt, exact=grid.duration is not None)  # where the run ends, and
         period = planner_period(values["planner_rate"], dt)  # the planner's rate divides the physics
         if worst is None or duration / period > worst[0] / worst[1]:
             worst = (duration, period)
@@ -496,7 +496,8 @@ def _setup(grid: Grid, index: int) -> _Setup:
     dt = float(robot.model.opt.timestep)
     period = planner_period(values["planner_rate"], dt)
     floor = None if options.get("floor") is None else parse_floor(list(options["floor"]))
-    return _Setup(spec, values, check_timing(duration, dt), period, dt, robot, floor, options)  # nhsim.run's end time
+    end = check_timing(duration, dt, exact=grid.duration is not None)  # nhsim.run's end time
+    return _Setup(spec, values, end, period, dt, robot, floor, options)
 
 
 def _robot(s: _Setup, model: mujoco.MjModel):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from nhsim.params import number_option as number, whole_option as whole
+
 __all__ = ["add_parser"]
 
 EPILOG = """\
@@ -40,10 +42,10 @@ def add_parser(subparsers) -> None:
     from nhsim.cli import add_drift_options
 
     add_drift_options(p, each="every point's ")
-    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--duration", type=number, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--out", default=None, help="output folder (default renders/SCENARIO-sweep)")
-    p.add_argument("--batch", type=int, default=256, help="most simulations stepped together (default 256)")
-    p.add_argument("--threads", type=int, default=0,
+    p.add_argument("--batch", type=whole, default=256, help="most simulations stepped together (default 256)")
+    p.add_argument("--threads", type=whole, default=0,
                    help="physics threads per batch, 0 for one per CPU (Ray: CPUs per task; default 0)")
     p.add_argument("--executor", default="local", choices=("local", "ray"))
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")

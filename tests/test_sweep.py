@@ -215,6 +215,14 @@ def test_mismatched_grid_is_refused_and_nothing_changes(tmp_path, capsys):
     (["--param", "timing=linear,fast"], "timing must be one of"),
     (["--param", "friction=1", "--address", "x:1"], "--address is for --executor ray"),
     (["--param", "friction=1", "--batch", "0"], "batch must be"),
+    # Python's float("1_0") is 10: digit-group underscores are refused in every number typed.
+    (["--param", "friction=1_0"], "friction must be a number, got '1_0'"),
+    (["--param", "friction=0.1:1:1_0"], "START:STOP:COUNT must be numbers"),
+    (["--param", "tf=1_0,2"], "tf must be a number, got '1_0'"),
+    (["--param", "friction=1", "--batch", "1_0"], "--batch: takes a whole number (digits only)"),
+    (["--param", "friction=1", "--duration", "1_0"], "--duration: takes a number (digits only)"),
+    (["--param", "seed=1_0", "--feedback", "odometry"], "seed"),
+    (["--param", "friction=1", "--duration", "1.003"], "no whole number of physics steps (0.002 s): use 1.002 or 1.004 s"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args, words):
     out = tmp_path / "never"
