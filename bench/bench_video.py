@@ -46,9 +46,10 @@ def main() -> None:
     args = ap.parse_args()
     width, height = video.parse_size(args.size)
     cores = len(os.sched_getaffinity(0))
-    # Half a frame past the last frame's time: a run ends on the physics step nearest its duration,
-    # which must not fall short of that frame.
-    result = nhsim.run("ddr-flatness", tf=10.0, timing="smooth", duration=(args.frames - 0.5) / 30)
+    # Half a frame past the last frame's time, on a whole physics step (2 ms: a duration between
+    # steps is refused), which must not fall short of that frame.
+    duration = round((args.frames - 0.5) / 30 / 0.002) * 0.002
+    result = nhsim.run("ddr-flatness", tf=10.0, timing="smooth", duration=duration)
     plan = plan_frames(result, width=width, height=height, fps=30, speed=1.0, camera="follow")
     assert plan.num_frames == args.frames, plan.num_frames
     video.check_backend()  # once, outside the timings

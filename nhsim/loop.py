@@ -264,7 +264,8 @@ def simulate_against_ideal(plant: str, physics: Callable[[], Any], ideal: Any, p
       start: (B, n) start configurations.
       duration: Simulated time (s).
       period: Planner period (s).
-      progress: Draw a bar of the simulated seconds on stderr (None: only on a terminal).
+      progress: Draw a bar of the simulated seconds on stderr, one per plant, each to ``duration``
+        (None: only on a terminal).
 
     Returns:
       (run, run_ideal, wall): robot 0's arrays (N, ...) on ``plant`` and on the ideal plant (the
@@ -278,18 +279,17 @@ def simulate_against_ideal(plant: str, physics: Callable[[], Any], ideal: Any, p
         raise ValueError(f"unknown plant {plant!r}; choose one of: mujoco, ideal")
     from nhsim.progress import Bar
 
-    runs = 2 if plant == "mujoco" else 1
-    with Bar(round(runs * duration, 9), desc="simulating", unit="s", enabled=progress) as bar:
+    def ticks(bar):  # the bar at t (s simulated), or nothing to call
+        return (lambda t1: bar.set(round(t1, 9))) if bar.enabled else None
 
-        def ticks(base: float):  # the bar at base + t (s simulated), or nothing to call
-            return (lambda t1: bar.set(round(base + t1, 9))) if bar.enabled else None
-
-        wall = time.perf_counter()
-        if plant == "mujoco":
-            traj = simulate(physics(), planner, start=start, duration=duration, period=period, on_tick=ticks(0.0))
-        wall = time.perf_counter() - wall
-        reference = simulate(ideal, planner, start=start, duration=duration, period=period,
-                             on_tick=ticks(duration * (runs - 1)))
+    wall = 0.0
+    if plant == "mujoco":  # a bar per plant, each of the run's own seconds
+        with Bar(duration, desc="physics", unit="s", enabled=progress) as bar:
+            wall = time.perf_counter()
+            traj = simulate(physics(), planner, start=start, duration=duration, period=period, on_tick=ticks(bar))
+            wall = time.perf_counter() - wall
+    with Bar(duration, desc="ideal plant", unit="s", enabled=progress) as bar:
+        reference = simulate(ideal, planner, start=start, duration=duration, period=period, on_tick=ticks(bar))
     if plant == "ideal":
         traj = reference
     return first_robot(traj), first_robot(reference), wall

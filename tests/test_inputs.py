@@ -158,10 +158,14 @@ def test_cli_refuses_bad_timing_in_one_line_and_writes_nothing(tmp_path):
 
 
 def test_a_run_draws_its_progress_on_a_terminal_only(tmp_path):
-    """nhsim run draws a tqdm bar of the simulated seconds (physics, then the ideal plant) with
-    --progress, and nothing on a pipe by default."""
+    """nhsim run draws a tqdm bar of the simulated seconds with --progress, one per plant (physics,
+    then the ideal plant), each ending at the run's own 2 s (one bar of both plants read 4.0 s for
+    a 2 s run), and nothing on a pipe by default."""
     base = [sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=1"]
     drawn = subprocess.run([*base, "--progress", "--out", str(tmp_path / "a")], capture_output=True, text=True)
-    assert drawn.returncode == 0 and "simulating" in drawn.stderr and "100%" in drawn.stderr
+    assert drawn.returncode == 0, drawn.stderr
+    finals = [line.split(":")[0] for line in drawn.stderr.replace("\r", "\n").splitlines() if "100%" in line]
+    assert finals == ["physics", "ideal plant"], drawn.stderr
+    assert drawn.stderr.count("2.0/2.0 s") >= 2
     quiet = subprocess.run([*base, "--out", str(tmp_path / "b")], capture_output=True, text=True)
     assert quiet.returncode == 0 and quiet.stderr == ""
