@@ -21,7 +21,7 @@ import nhsim
 import nhsim.figures
 import nhsim.results
 import nhsim.sweep
-from cli_refusal import assert_refused
+from cli_refusal import assert_refused, no_simulation, one_line  # noqa: F401 (a fixture)
 from nhsim.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,26 +34,8 @@ def nhsim_cli(*args, cwd=None, timeout=300, **kwargs):
                           timeout=timeout, env=ENV, **kwargs)
 
 
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
-    return lines[0]
-
-
 def hashes(folder: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
-
-
-@pytest.fixture
-def no_simulation(monkeypatch):
-    """Fails the test if a run, a sweep point or a figure's run starts."""
-    def boom(*args, **kwargs):
-        raise AssertionError("a simulation started before the input was checked")
-
-    monkeypatch.setattr(nhsim, "run", boom)
-    monkeypatch.setattr(nhsim.sweep, "run_points", boom)
-    monkeypatch.setattr(nhsim.sweep, "ideal_reference", boom)
-    monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
 # -- 5: --out a symbolic link -----------------------------------------------------------------------

@@ -21,6 +21,7 @@ import nhsim
 import nhsim.figures
 import nhsim.results
 import nhsim.sweep
+from cli_refusal import no_simulation, one_line  # noqa: F401 (a fixture)
 from nhsim.cli import main
 from nhsim.sweep import read_rows
 
@@ -36,24 +37,6 @@ SWEEP_IDEAL = ["sweep", "ddr-flatness", "--param", "tf=1,0.9", "--set", "settle=
 def nhsim_cli(*args, cwd=None, timeout=120):
     return subprocess.run([sys.executable, "-m", "nhsim", *args], capture_output=True, text=True, cwd=cwd,
                           timeout=timeout, env={**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": "0"})
-
-
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("nhsim: error: ") and "Traceback" not in err, err
-    return lines[0]
-
-
-@pytest.fixture
-def no_simulation(monkeypatch):
-    """Fails the test if a run, a sweep point or a figure's run starts."""
-    def boom(*args, **kwargs):
-        raise AssertionError("a simulation started before the output folder was checked")
-
-    monkeypatch.setattr(nhsim, "run", boom)
-    monkeypatch.setattr(nhsim.sweep, "run_points", boom)
-    monkeypatch.setattr(nhsim.sweep, "ideal_reference", boom)
-    monkeypatch.setattr(nhsim.figures._Runs, "get", boom)
 
 
 COMMANDS = {"run": RUN, "sweep": SWEEP, "figures": ["figures", "--only", "fig14_10"]}
