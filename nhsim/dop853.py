@@ -7,8 +7,8 @@ Norsett and Wanner, *Solving Ordinary Differential Equations I*, Sec. II.5 and I
 integrates with it in the same floating-point operations, in the same order, as
 ``scipy.integrate.solve_ivp(..., method="DOP853", dense_output=True)`` (SciPy 1.17's step-size
 control, error norm, initial step and interpolants), so the results are SciPy's bit for bit
-(tested). The Butcher tableau is read from SciPy's own table (its ``dop853_coefficients`` module,
-which needs only numpy), loaded by path. Where that table is not found, :func:`solve` is SciPy's.
+(tested). The Butcher tableau is SciPy's, copied with its licence into :mod:`nhsim._dop853_table`
+(tested entry by entry against SciPy's own table).
 """
 
 from __future__ import annotations
@@ -16,13 +16,11 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import functools
-import importlib.util
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-__all__ = ["Solution", "Stepper", "solve", "stepper", "native"]
+__all__ = ["Solution", "Stepper", "solve", "stepper"]
 
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0  # step-size control
 ERROR_EXPONENT = -1 / (7 + 1)                      # the error estimator is of order 7
@@ -32,30 +30,14 @@ FINISHED = "The solver successfully reached the end of the integration interval.
 
 @functools.cache
 def _table():
-    """SciPy's DOP853 coefficients module, loaded without importing ``scipy`` or its packages; or None."""
-    spec = importlib.util.find_spec("scipy")
-    if spec is None or spec.origin is None:
-        return None
-    path = Path(spec.origin).parent / "integrate" / "_ivp" / "dop853_coefficients.py"
-    if not path.is_file():
-        return None
-    module_spec = importlib.util.spec_from_file_location("nhsim._dop853_coefficients", path)
-    table = importlib.util.module_from_spec(module_spec)
-    try:
-        module_spec.loader.exec_module(table)
-        n = table.N_STAGES
-        table.A_STEP, table.C_STEP = table.A[:n, :n], table.C[:n]
-        table.A_EXTRA, table.C_EXTRA = table.A[n + 1:], table.C[n + 1:]
-        for name in ("B", "E3", "E5", "D", "N_STAGES_EXTENDED", "INTERPOLATOR_POWER"):
-            getattr(table, name)
-    except Exception:  # another SciPy's layout: use SciPy itself
-        return None
+    """The Butcher tableau (:mod:`nhsim._dop853_table`, SciPy's own numbers), with the stages of a step
+    and the extra stages of the dense output split out."""
+    from nhsim import _dop853_table as table
+
+    n = table.N_STAGES
+    table.A_STEP, table.C_STEP = table.A[:n, :n], table.C[:n]
+    table.A_EXTRA, table.C_EXTRA = table.A[n + 1:], table.C[n + 1:]
     return table
-
-
-def native() -> bool:
-    """Whether :func:`solve` runs this module's integrator (SciPy's table found) rather than SciPy's."""
-    return _table() is not None
 
 
 class _Step:
@@ -172,8 +154,6 @@ class Stepper:
     def __init__(self, rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
                  rtol: float, atol: float):
         tab = _table()
-        if tab is None:
-            raise RuntimeError("SciPy's DOP853 table was not found: use nhsim.dop853.stepper")
         t0, t_end = float(t0), float(t_end)
         if not t_end > t0:
             raise ValueError(f"t_end must be after t0, got [{t0}, {t_end}]")
@@ -264,11 +244,8 @@ def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: floa
       atol: Absolute tolerance.
 
     Returns:
-      A :class:`Solution` (or, where SciPy's table is not found, an object with the same
-      ``t_max``, ``y_end``, ``success``, ``message`` and call, from SciPy's ``solve_ivp``).
+      A :class:`Solution`.
     """
-    if _table() is None:
-        return _scipy_solve(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
     run = Stepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
     while run.status is None:
         run.step()
@@ -276,56 +253,6 @@ def solve(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: floa
 
 
 def stepper(rhs: Callable[[float, np.ndarray], np.ndarray], t0: float, t_end: float, y0: np.ndarray, *,
-            rtol: float, atol: float):
-    """A :class:`Stepper`, or where SciPy's table is not found one with the same attributes and
-    calls over SciPy's own ``DOP853`` (the steps ``solve_ivp`` takes)."""
-    if _table() is None:
-        return _ScipyStepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
+            rtol: float, atol: float) -> Stepper:
+    """A :class:`Stepper` from t0 towards t_end (the steps :func:`solve` takes, one call at a time)."""
     return Stepper(rhs, t0, t_end, y0, rtol=rtol, atol=atol)
-
-
-class _ScipyStepper:
-    """:class:`Stepper`'s interface over ``scipy.integrate.DOP853``, stepped as ``solve_ivp`` steps it."""
-
-    def __init__(self, rhs, t0, t_end, y0, *, rtol, atol):
-        from scipy.integrate import DOP853
-
-        self.solver = DOP853(rhs, float(t0), np.asarray(y0, dtype=float), float(t_end), rtol=rtol, atol=atol)
-        self.t, self.y, self.ts, self.steps = float(t0), self.solver.y, [float(t0)], []
-        self.status, self.message = None, None
-
-    def step(self) -> None:
-        if self.status is not None:
-            return
-        message = self.solver.step()
-        if self.solver.status == "failed":
-            self.status, self.message = False, message
-            return
-        self.steps.append(self.solver.dense_output())
-        self.t, self.y = float(self.solver.t), self.solver.y
-        self.ts.append(self.t)
-        if self.solver.status == "finished":
-            self.status, self.message = True, FINISHED
-
-    def __call__(self, t: float) -> np.ndarray:
-        i = bisect.bisect_left(self.ts, t)
-        return self.steps[min(max(i - 1, 0), len(self.steps) - 1)](t)
-
-
-@dataclasses.dataclass(frozen=True)
-class _ScipySolution:
-    sol: Callable
-    t_max: float
-    y_end: np.ndarray
-    success: bool
-    message: str
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.sol(t)
-
-
-def _scipy_solve(rhs, t0, t_end, y0, *, rtol, atol) -> _ScipySolution:
-    from scipy.integrate import solve_ivp
-
-    sol = solve_ivp(rhs, (t0, t_end), y0, method="DOP853", rtol=rtol, atol=atol, dense_output=True)
-    return _ScipySolution(sol.sol, float(sol.t[-1]), sol.y[:, -1], bool(sol.success), sol.message)

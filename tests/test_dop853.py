@@ -2,6 +2,7 @@
 the same steps, end states and interpolated states, bit for bit; and the method's order on an ODE
 with a closed-form solution."""
 
+import bisect
 import subprocess
 import sys
 
@@ -41,7 +42,6 @@ CASES = [(unicycle, np.array([0.3, -0.2, 2.5, 0.0, 0.0]), (0.0, 2.0), 1e-11, 1e-
 
 @pytest.mark.parametrize("rhs,y0,span,rtol,atol", CASES)
 def test_steps_end_and_dense_output_equal_scipy_bit_for_bit(rhs, y0, span, rtol, atol):
-    assert dop853.native()
     ours = dop853.solve(rhs, *span, y0, rtol=rtol, atol=atol)
     ref = solve_ivp(rhs, span, y0, method="DOP853", rtol=rtol, atol=atol, dense_output=True)
     assert ours.success and ref.success
@@ -52,6 +52,18 @@ def test_steps_end_and_dense_output_equal_scipy_bit_for_bit(rhs, y0, span, rtol,
     times = np.concatenate([rng.uniform(*span, 200), ref.t])  # the step ends: the interval edges
     for t in times:
         np.testing.assert_array_equal(ours(float(t)), ref.sol(float(t)), err_msg=f"t={t}")
+
+
+def test_the_tableau_is_scipys_entry_for_entry():
+    """nhsim._dop853_table is SciPy's dop853_coefficients, every entry bit for bit."""
+    from scipy.integrate._ivp import dop853_coefficients as scipy_table
+
+    from nhsim import _dop853_table as ours
+
+    for name in ("N_STAGES", "N_STAGES_EXTENDED", "INTERPOLATOR_POWER"):
+        assert getattr(ours, name) == getattr(scipy_table, name), name
+    for name in ("C", "A", "B", "E3", "E5", "D"):
+        np.testing.assert_array_equal(getattr(ours, name), getattr(scipy_table, name), err_msg=name)
 
 
 def test_eighth_order_on_a_closed_form_solution():
@@ -74,23 +86,53 @@ def test_a_step_below_float_spacing_fails_with_scipys_message():
     assert 0.9 < sol.t_max < 1.0
 
 
-def test_ideal_runs_equal_the_scipy_integrators_runs():
-    """A closed-loop ideal plant (ddr-polar) through nhsim.dop853 and through SciPy's solve_ivp: the
-    same trajectory, bit for bit."""
+class ScipyStepper:
+    """The reference: :class:`nhsim.dop853.Stepper`'s interface over ``scipy.integrate.DOP853``,
+    stepped as ``solve_ivp`` steps it."""
+
+    def __init__(self, rhs, t0, t_end, y0, *, rtol, atol):
+        from scipy.integrate import DOP853
+
+        self.solver = DOP853(rhs, float(t0), np.asarray(y0, dtype=float), float(t_end), rtol=rtol, atol=atol)
+        self.t, self.y, self.ts, self.steps = float(t0), self.solver.y, [float(t0)], []
+        self.status, self.message = None, None
+
+    def step(self) -> None:
+        if self.status is not None:
+            return
+        message = self.solver.step()
+        if self.solver.status == "failed":
+            self.status, self.message = False, message
+            return
+        self.steps.append(self.solver.dense_output())
+        self.t, self.y = float(self.solver.t), self.solver.y
+        self.ts.append(self.t)
+        if self.solver.status == "finished":
+            self.status, self.message = True, dop853.FINISHED
+
+    def __call__(self, t: float) -> np.ndarray:
+        i = bisect.bisect_left(self.ts, t)
+        return self.steps[min(max(i - 1, 0), len(self.steps) - 1)](t)
+
+
+def test_ideal_runs_equal_the_scipy_integrators_runs(monkeypatch):
+    """A closed-loop ideal plant (ddr-polar) through nhsim.dop853 and through SciPy's own DOP853
+    stepped as solve_ivp steps it: the same trajectory, bit for bit."""
     sc = get_scenario("ddr-polar")
     values = resolve(sc.all_params, {}, scenario=sc.name)
     robot = describe("ddr", nhsim.load_model("ddr"))
-    runs = []
-    for table in (dop853._table, lambda: None):
-        original = dop853._table
-        dop853._table = table
-        try:
-            runs.append(simulate(IdealPlant(robot), sc.planner(values), start=np.array([values["start"]]),
-                                 duration=4.0, period=0.01))
-        finally:
-            dop853._table = original
-    for key in runs[1]:
-        np.testing.assert_array_equal(runs[0][key], runs[1][key], err_msg=key)
+
+    def run():
+        return simulate(IdealPlant(robot), sc.planner(values), start=np.array([values["start"]]), duration=4.0,
+                        period=0.01)
+
+    ours = run()
+    made = []
+    monkeypatch.setattr(dop853, "stepper", lambda *a, **k: made.append(ScipyStepper(*a, **k)) or made[-1])
+    scipys = run()
+    assert made  # the ideal plant stepped SciPy's integrator
+    for key in scipys:
+        np.testing.assert_array_equal(ours[key], scipys[key], err_msg=key)
 
 
 def test_a_run_imports_no_scipy_integrate():
