@@ -85,11 +85,9 @@ MAX_TIMESTEP = STEP_MAX_S / STEP_MIN_STEPS
 # proportional term removes in one step. At 1 the loop is deadbeat, above 1 it overshoots every step
 # and near 2 it diverges (the torques chatter between the limits); at or below LOOP_STEP_TOL the
 # sampled loop stays within about 20 % of the continuous one it is tuned as (pole e^-0.5 against 0.5).
+# (nhsim.gains fits a user's robot's gains within 0.3, with margin; tendon_ddr.xml runs the defaults
+# at 0.49 and tracks the book's plan to 1.2 mm.) The fix of loop-too-fast is those fitted gains.
 LOOP_STEP_TOL = 0.5
-# The smallest eigenvalue of nhsim's own DDR's M_w (turning: J r^2 / (2 b^2) + Iw), on which the
-# defaults were tuned (models/ddr: r 0.0975 m, b 0.165 m, J 0.1748 kg m^2 as derived, Iw 2.377e-3
-# kg m^2); the fix of loop-too-fast scales the gains by a robot's own smallest eigenvalue over this.
-NHSIM_DDR_MW_MIN = 0.032896
 _UP = np.array([0.0, 0.0, 1.0])  # world z, as in nhsim.mjcf_ddr
 _TORQUE_CASES = ((1.0, 1.0), (1.0, -1.0), (1.0, 0.0), (0.0, 1.0))
 
@@ -247,10 +245,11 @@ class LoopLimits:
         (rad/s^2).
       accel: r times that (m/s^2).
       yaw_accel: Yaw acceleration from rest at full opposite torques (rad/s^2).
-      scale: The gain scale of loop-too-fast's fix: this robot's smallest M_w eigenvalue over
-        nhsim's DDR's (NHSIM_DDR_MW_MIN), smaller still where the step needs it.
-      scaled_kp, scaled_ki: kp and ki times scale.
-      scaled_step_gain: step_gain with the scaled gains.
+      fitted_kp, fitted_ki: The gains :func:`nhsim.gains.fitted_wheel_pid` fits to this M_w and
+        step (loop-too-fast's fix): kp = omega max(M_ii), omega 100 rad/s capped so that kp dt /
+        lambda_min(M_w) <= 0.3, ki = 10 kp.
+      fitted_rate: Their pole, fitted_kp / max(M_ii) (rad/s).
+      fitted_step_gain: step_gain with fitted_kp.
     """
 
     kp: float
@@ -270,10 +269,10 @@ class LoopLimits:
     wheel_accel: float
     accel: float
     yaw_accel: float
-    scale: float
-    scaled_kp: float
-    scaled_ki: float
-    scaled_step_gain: float
+    fitted_kp: float
+    fitted_ki: float
+    fitted_rate: float
+    fitted_step_gain: float
 
     def as_dict(self) -> dict:
         return {
@@ -283,9 +282,9 @@ class LoopLimits:
             "step_gain": self.step_gain, "step_gain_limit": LOOP_STEP_TOL, "spectral_radius": self.spectral_radius,
             "top_wheel_speed_radps": self.top_wheel_speed, "top_speed_mps": self.top_speed,
             "top_yaw_rate_radps": self.top_yaw_rate, "wheel_accel_radps2": self.wheel_accel,
-            "accel_mps2": self.accel, "yaw_accel_radps2": self.yaw_accel, "gain_scale": self.scale,
-            "scaled_kp_w_nms": self.scaled_kp, "scaled_ki_w_nm": self.scaled_ki,
-            "scaled_step_gain": self.scaled_step_gain,
+            "accel_mps2": self.accel, "yaw_accel_radps2": self.yaw_accel, "fitted_kp_w_nms": self.fitted_kp,
+            "fitted_ki_w_nm": self.fitted_ki, "fitted_loop_rate_per_s": self.fitted_rate,
+            "fitted_step_gain": self.fitted_step_gain,
         }
 
 
@@ -651,6 +650,8 @@ def _sampled_radius(M: np.ndarray, C: np.ndarray, kp: float, ki: float, dt: floa
 
 
 def _loop_limits(desc: DDRDescription, dt: float) -> LoopLimits:
+    from nhsim.gains import fitted_wheel_pid
+
     kp, ki, kd = _default_gains()
     M, C = desc.wheel_inertia(), desc.wheel_damping()
     Minv = np.linalg.inv(M)
@@ -673,17 +674,14 @@ def _loop_limits(desc: DDRDescription, dt: float) -> LoopLimits:
         wheel_accel, yaw_accel = float(a_straight.mean()), float(r * (a_turn[0] - a_turn[1]) / (2 * b))
     else:
         wheel_accel = yaw_accel = math.inf
-    step_gain = kp * lam_max * dt
-    scale = float(inertia.min()) / NHSIM_DDR_MW_MIN
-    if kp * scale * lam_max * dt > LOOP_STEP_TOL:
-        scale = LOOP_STEP_TOL / (kp * lam_max * dt)
+    fitted_kp, fitted_ki = fitted_wheel_pid(wheel_inertia=M, dt=dt)
     return LoopLimits(
         kp=kp, ki=ki, kd=kd, timestep=dt, inertia=(float(inertia[0]), float(inertia[1])),
         timeconsts=_timeconsts(desc), rate=rate, bandwidth_hz=rate / (2 * math.pi), nyquist_hz=1.0 / (2 * dt),
-        step_gain=step_gain, spectral_radius=_sampled_radius(M, C, kp, ki, dt), top_wheel_speed=top_wheel,
+        step_gain=kp * lam_max * dt, spectral_radius=_sampled_radius(M, C, kp, ki, dt), top_wheel_speed=top_wheel,
         top_speed=r * top_wheel, top_yaw_rate=top_yaw, wheel_accel=wheel_accel, accel=r * wheel_accel,
-        yaw_accel=yaw_accel, scale=scale, scaled_kp=kp * scale, scaled_ki=ki * scale,
-        scaled_step_gain=kp * scale * lam_max * dt)
+        yaw_accel=yaw_accel, fitted_kp=fitted_kp, fitted_ki=fitted_ki, fitted_rate=fitted_kp / float(M.diagonal().max()),
+        fitted_step_gain=fitted_kp * lam_max * dt)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -968,11 +966,10 @@ def _loop_findings(desc: DDRDescription, loop: LoopLimits) -> list[Finding]:
             f"Nyquist {loop.nyquist_hz:.3g} Hz): the sampled loop " + verdict.format(loop.spectral_radius) +
             ", so the wheels do not track their speed commands as the planners assume, and torques at the limits "
             "can exceed the traction and spin the wheels (breaking no-slip)",
-            f"scale the gains to M_w: --set kp_w={loop.scaled_kp:.3g} --set ki_w={loop.scaled_ki:.3g} (the defaults "
-            f"times {loop.scale:.3g}, this robot's smallest M_w eigenvalue over nhsim's DDR's {NHSIM_DDR_MW_MIN:g} kg "
-            "m^2" + (", and less to stay within the limit" if loop.scale < loop.inertia[0] / NHSIM_DDR_MW_MIN * 0.999
-                     else ": the loop poles of nhsim's DDR, apart from the damping") +
-            f"; kp_w dt / M_w {loop.scaled_step_gain:.3g}), or a smaller timestep", scope="loop"))
+            f"gains scaled to M_w, as nhsim.gains.fitted_wheel_pid fits them: --set kp_w={loop.fitted_kp:.3g} "
+            f"--set ki_w={loop.fitted_ki:.3g} (kp_w = omega max(M_ii) for a {loop.fitted_rate:.3g} rad/s pole, "
+            f"capped at kp_w dt / M_w 0.3, ki_w = 10 kp_w; kp_w dt / M_w {loop.fitted_step_gain:.3g}), or a smaller "
+            "timestep", scope="loop"))
     return out
 
 

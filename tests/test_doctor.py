@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from nhsim import doctor, mjcf_ddr
+from nhsim import doctor, gains, mjcf_ddr
 from nhsim.models import scene_path
 
 MODELS = Path(__file__).parent / "models"
@@ -212,13 +212,13 @@ def test_the_damped_light_ddr_on_cylinders_is_named_for_turning_with_numbers():
     assert "wheel-multi-contact" in fix
 
 
-def test_the_default_wheel_loop_is_too_fast_for_a_light_robot_and_the_fix_scales_the_gains():
+def test_the_default_wheel_loop_is_too_fast_for_a_light_robot_and_the_fix_is_the_fitted_gains():
     """kp_w 0.8 on the light DDR's M_w (smallest eigenvalue 1.955e-4 kg m^2) at 1 ms: kp_w dt / M_w
     4.09, a 680 Hz pole against the 500 Hz Nyquist, the sampled loop diverges (spectral radius 2.58).
-    A loop finding, not a model one: the model still rolls like Eq. 14.31. The fix scales kp_w, ki_w
-    by 1.955e-4 / 0.032896 (nhsim's DDR's): 0.00475, 0.0475, kp_w dt / M_w 0.024. (Measured under
-    ddr-flatness, goal 1,0,0, tf 10: the defaults saturate 88 % of the steps and slip the wheels,
-    1.19 m of drift from longitudinal slip; the scaled gains 0.3 mm.)"""
+    A loop finding, not a model one: the model still rolls like Eq. 14.31. The fix is the gains
+    nhsim.gains fits to M_w: a 100 rad/s pole on max(M_ii) 2.665e-4, kp_w 0.0267, ki_w 0.267, kp_w dt
+    / M_w 0.136. (Measured under ddr-flatness, goal 1,0,0, tf 10: the defaults saturate 88 % of the
+    steps and slip the wheels, 1.19 m of drift from longitudinal slip.)"""
     rep = report(*LIGHT)
     loop = rep.loop
     assert (loop.kp, loop.ki, loop.kd) == (0.8, 8.0, 0.0)
@@ -228,10 +228,12 @@ def test_the_default_wheel_loop_is_too_fast_for_a_light_robot_and_the_fix_scales
     assert not rep.loop_ok and rep.clean
     found = next(f for f in rep.findings if f.code == "loop-too-fast")
     assert found.severity == "warning" and found.scope == "loop" and "diverges" in found.message
-    assert loop.scale == pytest.approx(1.955e-4 / doctor.NHSIM_DDR_MW_MIN)
-    assert (loop.scaled_kp, loop.scaled_ki) == pytest.approx((0.8 * loop.scale, 8.0 * loop.scale))
-    assert loop.scaled_step_gain == pytest.approx(0.8 * 1e-3 / doctor.NHSIM_DDR_MW_MIN)
-    assert f"--set kp_w={loop.scaled_kp:.3g} --set ki_w={loop.scaled_ki:.3g}" in found.fix
+    assert (loop.fitted_kp, loop.fitted_ki) == pytest.approx(
+        gains.fitted_wheel_pid(wheel_inertia=rep.description.wheel_inertia(), dt=1e-3))
+    assert loop.fitted_kp == pytest.approx(100.0 * (3.375e-4 + 1.955e-4) / 2) and loop.fitted_rate == pytest.approx(100)
+    assert loop.fitted_step_gain == pytest.approx(loop.fitted_kp * 1e-3 / 1.955e-4)
+    assert loop.fitted_step_gain < gains.MAX_STEP_GAIN
+    assert f"--set kp_w={loop.fitted_kp:.3g} --set ki_w={loop.fitted_ki:.3g}" in found.fix
     # the torque limit's reach: 0.6 N m on c 0.0375 and M_w
     assert loop.top_wheel_speed == pytest.approx(16.0) and loop.top_speed == pytest.approx(0.48)
     assert loop.top_yaw_rate == pytest.approx(0.03 * 16.0 / 0.06)
@@ -241,15 +243,15 @@ def test_the_default_wheel_loop_is_too_fast_for_a_light_robot_and_the_fix_scales
     assert "clean: rolls like Eq. 14.31" in text and "see loop-too-fast" in text
 
 
-def test_nhsim_ddr_loop_limits_and_reference_inertia():
+def test_nhsim_ddr_loop_limits():
     """nhsim's DDR: the defaults' loop removes 4.9 % of a speed error per 2 ms step (pole 2.5 Hz,
     Nyquist 250 Hz); 3 N m on c 0.02 is a 14.6 m/s top speed (nothing stops it short of that but
-    the plan), 6.48 m/s^2 from rest. NHSIM_DDR_MW_MIN is its smallest M_w eigenvalue."""
+    the plan), 6.48 m/s^2 from rest."""
     rep = report(*NHSIM_DDR)
     loop = rep.loop
-    assert doctor.NHSIM_DDR_MW_MIN == pytest.approx(np.linalg.eigvalsh(rep.description.wheel_inertia())[0], rel=1e-4)
-    assert loop.step_gain == pytest.approx(0.8 * 0.002 / doctor.NHSIM_DDR_MW_MIN, rel=1e-4)
-    assert loop.spectral_radius < 1 and loop.scale == pytest.approx(1.0, rel=1e-4)
+    assert loop.inertia == pytest.approx(np.linalg.eigvalsh(rep.description.wheel_inertia()))
+    assert loop.step_gain == pytest.approx(0.8 * 0.002 / 0.032896, rel=1e-4)
+    assert loop.spectral_radius < 1
     assert loop.top_speed == pytest.approx(3.0 / 0.02 * 0.0975) and loop.accel == pytest.approx(6.48, rel=1e-3)
     assert "loop-too-fast" not in rep.codes()
 
@@ -350,7 +352,7 @@ def test_cli_runs_on_velocity_servos_and_json_carries_the_drive_and_the_loop():
     out = json.loads(proc.stdout)
     assert out["drive"]["kind"] == "servo" and out["clean"] is False and len(out["eq_14_31"]) == 4
     assert {"step_gain", "step_gain_limit", "loop_rate_per_s", "nyquist_hz", "spectral_radius", "top_speed_mps",
-            "accel_mps2", "scaled_kp_w_nms", "scaled_ki_w_nm"} <= set(out["loop"])
+            "accel_mps2", "fitted_kp_w_nms", "fitted_ki_w_nm"} <= set(out["loop"])
     assert out["loop"]["nyquist_hz"] == pytest.approx(100.0) and out["eq_14_31_tol"] == doctor.EQ_14_31_TOL
     step = out["eq_14_31"][0]
     assert step["window_s"] == pytest.approx([0.1, 0.2]) and len(step["measured_change_radps"]) == 2
