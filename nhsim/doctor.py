@@ -680,7 +680,8 @@ def _loop_limits(desc: DDRDescription, dt: float) -> LoopLimits:
         timeconsts=_timeconsts(desc), rate=rate, bandwidth_hz=rate / (2 * math.pi), nyquist_hz=1.0 / (2 * dt),
         step_gain=kp * lam_max * dt, spectral_radius=_sampled_radius(M, C, kp, ki, dt), top_wheel_speed=top_wheel,
         top_speed=r * top_wheel, top_yaw_rate=top_yaw, wheel_accel=wheel_accel, accel=r * wheel_accel,
-        yaw_accel=yaw_accel, fitted_kp=fitted_kp, fitted_ki=fitted_ki, fitted_rate=fitted_kp / float(M.diagonal().max()),
+        yaw_accel=yaw_accel, fitted_kp=fitted_kp, fitted_ki=fitted_ki,
+        fitted_rate=fitted_kp / float(M.diagonal().max()),
         fitted_step_gain=fitted_kp * lam_max * dt)
 
 
@@ -752,9 +753,9 @@ def _rest_findings(desc: DDRDescription, wheel_load: float, wheel_contacts: tupl
     if rest_tilt > REST_TILT_DEG:
         out.append(Finding(
             "base-tilted", "warning", desc.base_body,
-            f"the base has tilted {rest_tilt:.3g} degrees from its attitude in the model after {SETTLE_S:g} s with zero "
-            "ctrl: the robot does not stand level on its wheels and casters (Eq. 14.31's chassis is level; a torque "
-            "then pitches it further, and the wheels turn against the pitching chassis)",
+            f"the base has tilted {rest_tilt:.3g} degrees from its attitude in the model after {SETTLE_S:g} s with "
+            "zero ctrl: the robot does not stand level on its wheels and casters (Eq. 14.31's chassis is level; a "
+            "torque then pitches it further, and the wheels turn against the pitching chassis)",
             "give it supports on both sides of the axle (a frictionless caster ahead and one behind, with priority), "
             "or put its centre of mass inside its supports, away from the axle line"))
     if wheel_load < 0.5 and min(wheel_contacts) > 0:
@@ -896,8 +897,8 @@ def _drive_findings(model: mujoco.MjModel, desc: DDRDescription, drive: Drive) -
     if drive.kind == "torque":
         out = [Finding(
             "actuators", "info", ", ".join(desc.actuators),
-            f"{len(desc.actuators)} torque actuator(s){via} move the wheels; torque on the wheel joints = W ctrl with W "
-            f"rows {rows} (rank 2); axis signs {desc.axis_sign}; per-wheel torque limit {limits} N m; {how}, within "
+            f"{len(desc.actuators)} torque actuator(s){via} move the wheels; torque on the wheel joints = W ctrl with "
+            f"W rows {rows} (rank 2); axis signs {desc.axis_sign}; per-wheel torque limit {limits} N m; {how}, within "
             "that limit", "")]
     elif drive.kind == "servo":
         servo = [(a, k, c) for a, k, c in zip(drive.actuators, drive.kinds, drive.damping) if k != "motor"]
@@ -924,8 +925,8 @@ def _drive_findings(model: mujoco.MjModel, desc: DDRDescription, drive: Drive) -
                     f"{a}'s velocity gain {c:.3g} N m s/rad is integrated explicitly (integrator {name}): on the "
                     f"wheel's own spin inertia {spin:.3g} kg m^2 (what it drives before the contact takes up the load, "
                     f"or when the wheel slips) it changes the wheel speed by {c * dt / spin:.3g} times its error per "
-                    f"{1e3 * dt:g} ms step, above 2: the servo diverges, so the model as given can blow up (the doctor's "
-                    "measurements have it switched off)",
+                    f"{1e3 * dt:g} ms step, above 2: the servo diverges, so the model as given can blow up (the "
+                    "doctor's measurements have it switched off)",
                     f"integrator=\"implicitfast\" (it integrates actuator velocity terms implicitly), or a gain below "
                     f"{2.0 * spin / dt:.3g} N m s/rad, or a smaller timestep"))
     else:
@@ -933,8 +934,9 @@ def _drive_findings(model: mujoco.MjModel, desc: DDRDescription, drive: Drive) -
             "no-actuators", "info", ", ".join(desc.wheel_joints),
             "no actuator moves the wheels: the doctor added a probe motor on each wheel joint only to describe the "
             f"model (never driven: no force) and {how.removeprefix('the doctor ')}, unlimited, so no torque limit "
-            "bounds the top speed or the acceleration (loop-limits); nhsim cannot drive this model", "add <motor> actuators on the wheel joints with ctrlrange the motors' torque "
-            "limit (or forcerange, or the joints' actuatorfrcrange)")]
+            "bounds the top speed or the acceleration (loop-limits); nhsim cannot drive this model",
+            "add <motor> actuators on the wheel joints with ctrlrange the motors' torque limit (or forcerange, or "
+            "the joints' actuatorfrcrange)")]
     if abs(desc.damping_matrix[0][1]) > 0:
         out.append(Finding("damping-coupling", "info", ", ".join(desc.tendons) or "model",
                            f"tendon or actuator damping couples the wheels ({desc.damping_matrix[0][1]:.3g} N m s/rad "
