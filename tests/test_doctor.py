@@ -289,6 +289,26 @@ def test_velocity_servos_are_measured_with_their_forces_off_as_joint_torques():
     json.dumps(out, allow_nan=False)
 
 
+def test_position_servos_with_force_limits_bound_the_applied_torques():
+    """velocity_ddr.xml's actuators made position servos (kp 5, kv 0.05) limited to 0.4 N m, under
+    implicitfast, through MjSpec: named as position servos with their kv, the torque limit is their
+    force limit, and implicitfast carries their velocity gain (no servo-unstable)."""
+    spec = mujoco.MjSpec.from_file(VELOCITY[0])
+    for actuator in spec.actuators:
+        actuator.set_to_position(kp=5.0, kv=0.05)
+        actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.forcerange = [-0.4, 0.4]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    model, desc, drive = doctor.load(spec, wheels=VELOCITY[1])
+    assert drive.kinds == ("position servo", "position servo") and drive.damping == pytest.approx((0.05, 0.05))
+    assert desc.torque_limit == pytest.approx((0.4, 0.4))
+    np.testing.assert_array_equal(model.actuator_biasprm, 0.0)
+    rep = doctor.diagnose(model, desc, drive)
+    assert "servo-actuators" in rep.codes("info") and "servo-unstable" not in rep.codes()
+    assert "within their force limits, 0.4, 0.4 N m" in next(f.message for f in rep.findings
+                                                            if f.code == "servo-actuators")
+
+
 def test_a_model_without_actuators_gets_probe_motors_and_the_same_measurements():
     """nhsim's DDR with its motors deleted through MjSpec: probe motors (never driven) describe it, the
     torques go in as joint torques as before, so every measurement is the motor model's bit for bit;
