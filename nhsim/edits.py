@@ -1,10 +1,12 @@
-"""Model parameters set by name, with one meaning on an ``MjSpec`` and on a ``mujoco.batch.Batch``.
+"""Model parameters, with one meaning on an ``MjSpec`` and on a ``mujoco.batch.Batch``.
 
 ``friction`` is the sliding friction in effect at the wheel-floor contact, ``mass`` the chassis
 mass (its inertia scaled with it: same shape, uniform density), ``damping`` the viscous damping c
 of each wheel joint (Eq. 14.31). Which elements they touch comes from the robot's
-:class:`nhsim.robots.base.Roles`, so a model compiled from an edited spec is, field for field,
-the batch's model of that simulation (tested).
+:class:`nhsim.robots.base.Roles`, by id on the compiled model (a user's model may leave them
+unnamed): on a batch directly, on a spec through the spec elements that compile to those ids
+(:meth:`nhsim.robots.base.Roles.in_spec`). A model compiled from an edited spec is, field for
+field, the batch's model of that simulation (tested).
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str, source: s
       source: The user's MJCF file the spec was read from, for messages (None: nhsim's model).
 
     Raises:
-      ValueError: the robot has no wheel motors, or its model no ``dc_motor`` default class with a
-        ``<dcmotor>`` (naming the user's file).
+      ValueError: the robot has no wheel motors, its model no ``dc_motor`` default class with a
+        ``<dcmotor>``, or it is a user's model (naming the user's file and its wheel actuators: a
+        user's DDR is read as driven by torque motors, :mod:`nhsim.mjcf_ddr`).
     """
     if check_motor(motor) == "torque":
         return
@@ -82,13 +85,19 @@ def apply_motor(spec: mujoco.MjSpec, roles, motor: str, *, robot: str, source: s
         raise ValueError(f"the {robot} has no wheel motors: motor applies to a robot whose description names them "
                          f"(Roles.motors)")
     default = spec.find_default(DC_MOTOR_CLASS)
-    if default is None or default.actuator.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR:
-        where = f"the {robot} model" if source is None else f"your {robot} model {source}"
-        raise ValueError(f"{where} has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the DC motors' "
-                         f"constants from: add <default class=\"{DC_MOTOR_CLASS}\"><dcmotor .../></default> "
+    missing = default is None or default.actuator.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR
+    if source is not None:
+        actuators = ", ".join(roles.labels(mujoco.mjtObj.mjOBJ_ACTUATOR, roles.motors))
+        raise ValueError(f"your {robot} model {source}"
+                         + (f" has no {DC_MOTOR_CLASS!r} default class, and" if missing else ":")
+                         + f" motor=\"dc\" applies to nhsim's own robots only: a user's DDR keeps its wheel actuators "
+                         f"({actuators}), read as torque motors (their gear and gain make its torque map W); "
+                         "drop motor=\"dc\"")
+    if missing:
+        raise ValueError(f"the {robot} model has no {DC_MOTOR_CLASS!r} default class with a <dcmotor> to take the DC "
+                         f"motors' constants from: add <default class=\"{DC_MOTOR_CLASS}\"><dcmotor .../></default> "
                          f"(as models/ddr/ddr.xml has) or drop motor=\"dc\"")
-    for name in roles.motors:
-        actuator = spec.actuator(name)
+    for actuator in roles.in_spec(spec).motors:
         for field in _MOTOR_FIELDS:
             setattr(actuator, field, getattr(default.actuator, field))
 
@@ -118,7 +127,8 @@ def check_wheel_radius_error(value: Any, roles, *, robot: str) -> tuple[float, .
     except (TypeError, ValueError):
         values = ()
     if not wheels or len(values) != wheels or not all(math.isfinite(v) and -0.5 < v < 0.5 for v in values):
-        what = f"{wheels} fractions, one per wheel ({', '.join(roles.wheel_geoms)})" if wheels else "wheels"
+        names = ", ".join(roles.labels(mujoco.mjtObj.mjOBJ_GEOM, roles.wheel_geoms))
+        what = f"{wheels} fractions, one per wheel ({names})" if wheels else "wheels"
         raise ValueError(f"wheel_radius_error for the {robot} needs {what}, each between -0.5 and 0.5, "
                          f"got {value!r}")
     return values
@@ -129,13 +139,16 @@ def apply_wheel_radius_error(spec: mujoco.MjSpec, roles, error: tuple[float, ...
     equal to the largest) and raises its wheel body by the radius gained, in place: the wheel
     still touches the floor where it did, so the chassis stays level on its casters (a robot built
     for its wheels, whose software assumes another radius)."""
-    compiled = spec.compile()
-    for name, e in zip(roles.wheel_geoms, error):
-        geom = spec.geom(name)
+    from nhsim.elements import spec_elements
+
+    found = roles.in_spec(spec)
+    _, bodies = spec_elements(spec, mujoco.mjtObj.mjOBJ_BODY)
+    compiled = found.model
+    for geom, e in zip(found.wheel_geoms, error):
         size = np.array(geom.size, dtype=float)
         radius = size.max()
         geom.size = np.where(size == radius, radius * (1 + e), size)
-        body = spec.body(compiled.body(compiled.geom(name).bodyid[0]).name)
+        body = bodies[int(compiled.geom_bodyid[geom.id])]
         body.pos = np.asarray(body.pos) + np.array([0.0, 0.0, radius * e])
 
 
@@ -145,8 +158,8 @@ def chassis_values(model: mujoco.MjModel, roles) -> dict[str, float]:
     return {"chassis_com_ahead_m": float(model.body(roles.chassis).ipos @ np.asarray(roles.forward))}
 
 
-def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
-    """The geoms whose friction is the friction in effect at the wheel-floor contacts.
+def friction_geoms(model: mujoco.MjModel, roles) -> tuple[int, ...]:
+    """The ids of the geoms whose friction is the friction in effect at the wheel-floor contacts.
 
     MuJoCo combines two geoms' friction by the higher ``priority``, and by element-wise maximum
     at equal priority. Setting only the losing geom's friction changes nothing, so an edit sets
@@ -154,7 +167,7 @@ def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
     tie (the maximum of equal values is the value).
 
     Args:
-      model: The compiled model.
+      model: The compiled model (the one ``roles`` index).
       roles: The robot's :class:`nhsim.robots.base.Roles`.
 
     Raises:
@@ -163,16 +176,15 @@ def friction_geoms(model: mujoco.MjModel, roles) -> tuple[str, ...]:
     """
     if roles.floor is None:
         raise ValueError("this robot has no floor contact: friction does not apply to it")
-    floor = model.geom(roles.floor)
-    wheels = [model.geom(n) for n in roles.wheel_geoms]
-    ids = {floor.id, *(w.id for w in wheels)}
+    ids = {roles.floor, *roles.wheel_geoms}
     for k in range(model.npair):
         if {int(model.pair_geom1[k]), int(model.pair_geom2[k])} <= ids:
             raise ValueError("an explicit contact <pair> sets the wheel-floor friction; edits set geom friction")
-    priorities = {int(w.priority[0]) for w in wheels}
+    priorities = {int(model.geom_priority[g]) for g in roles.wheel_geoms}
     if len(priorities) != 1:
-        raise ValueError("the wheel geoms have different priorities; give them the same one")
-    wheel, floor_priority = priorities.pop(), int(floor.priority[0])
+        names = ", ".join(roles.labels(mujoco.mjtObj.mjOBJ_GEOM, roles.wheel_geoms))
+        raise ValueError(f"the wheel geoms {names} have different priorities; give them the same one")
+    wheel, floor_priority = priorities.pop(), int(model.geom_priority[roles.floor])
     if floor_priority > wheel:
         return (roles.floor,)
     if wheel > floor_priority:
@@ -222,32 +234,38 @@ class ModelEdits:
         ``robot`` names the robot and ``source`` the user's MJCF file the spec was read from (None:
         nhsim's model), for messages."""
         roles = robot_roles
+        if all(getattr(self, f.name) is None for f in dataclasses.fields(self)):
+            return spec
+        # The spec's elements of the roles, read before any edit adds one (a patch's mats renumber geoms).
+        found = roles.in_spec(spec)
         if self.motor is not None:
             apply_motor(spec, roles, self.motor, robot=robot, source=source)
         if self.floor is not None:
             from nhsim.floors import apply_floor
 
-            apply_floor(spec, self.floor, floor_geom=roles.floor, wheel_geoms=roles.wheel_geoms, robot=robot)
+            apply_floor(spec, self.floor, floor_geom=found.floor, wheel_geoms=found.wheel_geoms, robot=robot)
         if self.friction is not None:
             friction = check_model_value("friction", self.friction)
-            for name in friction_geoms(spec.compile(), roles):
-                geom = spec.geom(name)
+            # The wheel and floor geoms' priorities and pairs, which decide: no edit above changes them.
+            decides = friction_geoms(found.model, roles)
+            for geom in (found.floor if g == roles.floor else found.wheel_geoms[roles.wheel_geoms.index(g)]
+                         for g in decides):
                 geom.friction = [friction, geom.friction[1], geom.friction[2]]
         if self.mass is not None:
             mass = check_model_value("mass", self.mass)
-            body = spec.body(roles.chassis)
+            body = found.chassis
             scale = mass / body.mass
             body.mass, body.inertia = mass, np.asarray(body.inertia) * scale
         if self.damping is not None:
             damping = check_model_value("damping", self.damping)
-            for name in roles.wheel_joints:
-                joint = spec.joint(name)
+            for joint in found.wheel_joints:
                 joint.damping = [damping, *joint.damping[1:]]
         if self.com_offset is not None:
             offset = check_model_value("com_offset", self.com_offset)
-            # The compiled inertial (mass, frame, inertia), made explicit, its position moved.
+            # The compiled inertial (mass, frame, inertia), made explicit, its position moved (body ids
+            # are those of the roles' model: no edit adds a body).
             compiled = spec.compile().body(roles.chassis)
-            body = spec.body(roles.chassis)
+            body = found.chassis
             body.explicitinertial = True
             body.mass, body.inertia, body.iquat = float(compiled.mass[0]), compiled.inertia.copy(), compiled.iquat.copy()
             body.ipos = compiled.ipos + offset * np.asarray(roles.forward)
@@ -266,17 +284,17 @@ class ModelEdits:
                                            (("friction", self.friction), ("mass", self.mass),
                                             ("damping", self.damping), ("com_offset", self.com_offset)))
         if friction is not None:
-            for name in friction_geoms(m, roles):
-                values = np.tile(m.geom(name).friction, (size, 1))
+            for geom in friction_geoms(m, roles):
+                values = np.tile(m.geom(geom).friction, (size, 1))
                 values[:, 0] = friction
-                sim.geom(name).friction = values
+                sim.geom(geom).friction = values
         if mass is not None:
             body = m.body(roles.chassis)
             sim.body(roles.chassis).mass = mass[:, None]
             sim.body(roles.chassis).inertia = body.inertia[None, :] * (mass / body.mass[0])[:, None]
         if damping is not None:
-            for name in roles.wheel_joints:
-                sim.joint(name).damping = damping[:, None]
+            for joint in roles.wheel_joints:
+                sim.joint(joint).damping = damping[:, None]
         if offset is not None:
             sim.body(roles.chassis).ipos = m.body(roles.chassis).ipos[None, :] + offset[:, None] * np.asarray(roles.forward)
         if mass is not None or damping is not None or offset is not None:

@@ -21,7 +21,8 @@ import numpy as np
 
 from nhsim.params import float_from_text
 
-__all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "friction_under", "floor_values",
+__all__ = ["MAX_EXTENT", "Patch", "Slope", "Floor", "parse_floor", "apply_floor", "add_mats", "friction_under",
+           "floor_values",
            "without_mats", "MAT_PREFIX"]
 
 MAT = 0.001  # m: a patch's thickness
@@ -107,28 +108,58 @@ def parse_floor(items: Sequence[str]) -> Floor:
     return Floor(tuple(patches), slope)
 
 
-def apply_floor(spec: mujoco.MjSpec, floor: Floor, *, floor_geom: str | None, wheel_geoms: Sequence[str],
-                robot: str) -> None:
+def apply_floor(spec: mujoco.MjSpec, floor: Floor, *, floor_geom: mujoco.MjsGeom | None,
+                wheel_geoms: Sequence[mujoco.MjsGeom], robot: str) -> None:
     """Adds the patches as mats beside the scene's floor geom, in contact with the wheels, and tilts
-    gravity, in place."""
+    gravity, in place.
+
+    A contact ``<pair>`` names its geoms: an unnamed wheel geom is given a name here
+    (``nhsim_wheel``, ``nhsim_wheel_2``, ...: :func:`nhsim.elements.ensure_name`). This spec is
+    nhsim's working copy, and no label shows it: a user's description rebuilt on the compiled
+    model keeps the labels of the user's own file (``geom #N``;
+    :meth:`nhsim.mjcf_ddr.DDRDescription.labelled_as`).
+
+    Args:
+      spec: The scene.
+      floor: The patches and slope.
+      floor_geom: The scene's floor geom (its condim and contact softness go to the patches), or
+        None for a scene without a floor.
+      wheel_geoms: The wheels' collision geoms, which the mats touch.
+      robot: The robot's name, for messages.
+
+    Raises:
+      ValueError: patches or a slope for a scene without a floor.
+    """
     if not floor.patches and floor.slope is None:
         return
     if floor_geom is None:
         raise ValueError(f"the {robot} has no floor: --floor applies to robots on one")
-    base = spec.geom(floor_geom)
-    for i, p in enumerate(floor.patches):
-        name = f"{MAT_PREFIX}{i}"
-        mat = spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
-                                      size=[(p.x1 - p.x0) / 2, (p.y1 - p.y0) / 2, MAT / 2],
-                                      pos=[(p.x0 + p.x1) / 2, (p.y0 + p.y1) / 2, MAT / 2])
-        mat.contype = mat.conaffinity = 0  # only the pairs below
-        mat.rgba = [0.55, 0.8, 1.0, 0.6] if p.mu < 0.3 else [0.8, 0.6, 0.4, 0.6]
-        for wheel in wheel_geoms:
+    from nhsim.elements import ensure_name
+
+    base = floor_geom
+    wheels = [ensure_name(spec, g, stem="nhsim_wheel") for g in wheel_geoms] if floor.patches else []
+    for name, p in add_mats(spec, floor.patches):
+        for wheel in wheels:
             pair = spec.add_pair(name=f"{name}_{wheel}", geomname1=name, geomname2=wheel)
             pair.condim, pair.solref, pair.solimp = base.condim, base.solref, base.solimp
             pair.friction = [p.mu, p.mu, 0.0, 0.0, 0.0]
     if floor.slope is not None:
         spec.option.gravity = floor.slope.gravity(float(np.linalg.norm(spec.option.gravity)))
+
+
+def add_mats(spec: mujoco.MjSpec, patches: Sequence[Patch]) -> list[tuple[str, Patch]]:
+    """Adds each patch's mat to the world body, touching nothing yet (the video draws them as they
+    are; :func:`apply_floor` pairs them with the wheels); returns (mat name, patch) of each."""
+    out = []
+    for i, p in enumerate(patches):
+        name = f"{MAT_PREFIX}{i}"
+        mat = spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                      size=[(p.x1 - p.x0) / 2, (p.y1 - p.y0) / 2, MAT / 2],
+                                      pos=[(p.x0 + p.x1) / 2, (p.y0 + p.y1) / 2, MAT / 2])
+        mat.contype = mat.conaffinity = 0  # only the pairs apply_floor adds
+        mat.rgba = [0.55, 0.8, 1.0, 0.6] if p.mu < 0.3 else [0.8, 0.6, 0.4, 0.6]
+        out.append((name, p))
+    return out
 
 
 def friction_under(floor: Floor, base, xy: np.ndarray) -> np.ndarray:

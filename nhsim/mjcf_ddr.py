@@ -4,7 +4,10 @@ This is the accessor-derivation layer for models nhsim did not write: nothing is
 element names or modelling style. The caller names the two wheel hinge joints, (right, left);
 everything else is read from the compiled model at ``qpos0`` (after ``mj_kinematics`` /
 ``mj_forward``), and the ids and addresses it finds are recorded so that the rest of nhsim never
-looks anything up by position.
+looks anything up by position, nor by name: only the wheel hinges need one. The description's
+names of elements (``base_body``, ``wheel_geoms``, ``actuators``, ...) are labels for messages and
+metrics.json: the element's name, or ``geom #N`` (its id) where it has none
+(:func:`nhsim.elements.label`).
 
 Conventions:
   * World z is up and the floor is the world's horizontal plane.
@@ -28,6 +31,7 @@ import mujoco
 import numpy as np
 
 from nhsim import rate_loop
+from nhsim.elements import label
 from nhsim.robots.ddr import DDRParams
 
 __all__ = ["DDRDescription", "derive", "load"]
@@ -47,17 +51,21 @@ _PRIMITIVES = {int(t): t.name.removeprefix("mjGEOM_").lower() for t in (
 class DDRDescription:
     """A differential-drive robot as read from its compiled MJCF. Ordering is always (right, left).
 
+    Names of elements other than the wheel hinges are labels (for messages and metrics.json): the
+    element's name, or ``'<kind> #<id>'`` where it has none; nhsim finds the elements by the ids.
+
     Attributes:
       source: The MJCF file it came from, or None.
-      base_body: Name of the body whose +x is forward.
+      base: The ``base`` body name it was derived with (None: the free body).
+      base_body: Label of the body whose +x is forward.
       free_joint: Name of the free joint ("" when unnamed).
-      free_body: Name of the body carrying the free joint (the robot is its subtree).
+      free_body: Label of the body carrying the free joint (the robot is its subtree).
       wheel_joints: (right, left) hinge joint names.
-      wheel_bodies: (right, left) names of the bodies the hinges move.
-      wheel_geoms: (right, left) tuples of the collision geoms read for the radius.
-      actuators: Names of the k actuators that move the wheels, the columns of W.
-      tendons: Names of the tendons those actuators drive through (empty if on the joints).
-      floor_geom: The geom the wheels touch at rest (after 0.3 s of zero ctrl), or None.
+      wheel_bodies: (right, left) labels of the bodies the hinges move.
+      wheel_geoms: (right, left) tuples of the labels of the collision geoms read for the radius.
+      actuators: Labels of the k actuators that move the wheels, the columns of W.
+      tendons: Labels of the tendons those actuators drive through (empty if on the joints).
+      floor_geom: Label of the geom the wheels touch at rest (after 0.3 s of zero ctrl), or None.
       r: Wheel radius (m), the mean of ``r_right`` and ``r_left``.
       r_right: Right wheel's radius about its hinge (m).
       r_left: Left wheel's radius about its hinge (m).
@@ -89,6 +97,9 @@ class DDRDescription:
       com_offset: (forward, lateral) offset of the robot's centre of mass from the axle midpoint
         (m); Eq. 14.31 assumes lateral 0.
       base_id, free_body_id, free_joint_id: Ids of the base body, the free body and the free joint.
+      wheel_joint_ids: (right, left) ids of the wheel hinges.
+      wheel_geom_ids: (right, left) tuples of the ids of ``wheel_geoms``.
+      floor_geom_id: Id of ``floor_geom``, or None.
       robot_body_ids: Ids of the robot's bodies (the free body's subtree).
       wheel_body_ids: (right, left) ids of the bodies that turn with each wheel.
       base_qposadr, base_dofadr: Addresses of the free joint in qpos (7) and qvel (6).
@@ -99,6 +110,7 @@ class DDRDescription:
     """
 
     source: str | None
+    base: str | None
     base_body: str
     free_joint: str
     free_body: str
@@ -131,6 +143,9 @@ class DDRDescription:
     base_id: int
     free_body_id: int
     free_joint_id: int
+    wheel_joint_ids: tuple[int, int]
+    wheel_geom_ids: tuple[tuple[int, ...], tuple[int, ...]]
+    floor_geom_id: int | None
     robot_body_ids: tuple[int, ...]
     wheel_body_ids: tuple[tuple[int, ...], tuple[int, ...]]
     base_qposadr: int
@@ -148,6 +163,29 @@ class DDRDescription:
                          wheel_spin_inertia=0.5 * (self.wheel_spin_inertia[0] + self.wheel_spin_inertia[1]),
                          damping=0.5 * (self.damping[0] + self.damping[1]),
                          torque_limit=min(self.torque_limit))
+
+    def labels(self) -> dict[tuple[int, int], str]:
+        """The labels of the elements nhsim's roles use, by (mjtObj, id): the free body, the wheel
+        joints and geoms, the floor, the actuators (:meth:`nhsim.robots.base.Roles.of`)."""
+        Obj = mujoco.mjtObj
+        out = {(int(Obj.mjOBJ_BODY), self.free_body_id): self.free_body}
+        out.update({(int(Obj.mjOBJ_JOINT), j): name for j, name in zip(self.wheel_joint_ids, self.wheel_joints)})
+        for ids, names in zip(self.wheel_geom_ids, self.wheel_geoms):
+            out.update({(int(Obj.mjOBJ_GEOM), g): name for g, name in zip(ids, names)})
+        if self.floor_geom_id is not None:
+            out[(int(Obj.mjOBJ_GEOM), self.floor_geom_id)] = self.floor_geom
+        out.update({(int(Obj.mjOBJ_ACTUATOR), a): name for a, name in zip(self.actuator_ids, self.actuators)})
+        return out
+
+    def labelled_as(self, other: "DDRDescription") -> "DDRDescription":
+        """This description with ``other``'s labels, where both describe the same elements (this one
+        on a model nhsim edited from ``other``'s file): the labels of the user's own file, where the
+        edit renumbered geoms (patch mats in the world body) or named one (a patch's contact pair)."""
+        fields = ("base_body", "free_body", "wheel_bodies", "wheel_geoms", "actuators", "tendons", "floor_geom")
+        same = ([len(g) for g in self.wheel_geoms] == [len(g) for g in other.wheel_geoms]
+                and len(self.actuators) == len(other.actuators) and len(self.tendons) == len(other.tendons)
+                and (self.floor_geom is None) == (other.floor_geom is None) and self.wheel_joints == other.wheel_joints)
+        return dataclasses.replace(self, **{f: getattr(other, f) for f in fields}) if same else self
 
     def wheel_inertia(self) -> np.ndarray:
         """(2, 2) M_w of Eq. 14.31 in the forward convention, with each wheel's own spin inertia
@@ -232,10 +270,7 @@ def _name(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
     return mujoco.mj_id2name(model, obj, i) or ""
 
 
-def _label(model: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str:
-    """A name for messages: the element's name, or '<kind> #id' when it has none."""
-    kind = obj.name.removeprefix("mjOBJ_").lower()
-    return _name(model, obj, i) or f"{kind} #{i}"
+_label = label  # a name for messages: the element's name, or '<kind> #id' when it has none
 
 
 def _ancestors(model: mujoco.MjModel, body: int) -> list[int]:
@@ -395,8 +430,8 @@ def _geom_radius(model: mujoco.MjModel, data: mujoco.MjData, g: int, anchor: np.
     return float(h.mean())
 
 
-def _wheel_geometry(model, data, joint: int, axis: np.ndarray) -> tuple[float, np.ndarray, tuple[str, ...]]:
-    """(radius, centre on the axle in the world, collision geom names) of one wheel.
+def _wheel_geometry(model, data, joint: int, axis: np.ndarray) -> tuple[float, np.ndarray, tuple[int, ...]]:
+    """(radius, centre on the axle in the world, collision geom ids) of one wheel.
 
     The radius is that of the outermost collision geom (contype or conaffinity nonzero) of the
     wheel's rigid subtree; the centre is that geom's centre projected on the hinge line."""
@@ -410,7 +445,7 @@ def _wheel_geometry(model, data, joint: int, axis: np.ndarray) -> tuple[float, n
     radii = [_geom_radius(model, data, g, anchor, axis) for g in geoms]
     outer = geoms[int(np.argmax(radii))]
     centre = anchor + ((data.geom_xpos[outer] - anchor) @ axis) * axis
-    return max(radii), centre, tuple(_label(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in geoms)
+    return max(radii), centre, tuple(geoms)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -577,8 +612,8 @@ def _tendons(model: mujoco.MjModel, acts: list[int]) -> tuple[str, ...]:
 # Floor
 
 
-def _floor(model: mujoco.MjModel, robot: set[int], wheel_bodies: set[int]) -> str | None:
-    """The geom the wheels touch most after SETTLE_S of zero ctrl from qpos0, or None; nhsim's
+def _floor(model: mujoco.MjModel, robot: set[int], wheel_bodies: set[int]) -> int | None:
+    """The id of the geom the wheels touch most after SETTLE_S of zero ctrl from qpos0, or None; nhsim's
     friction patch mats (``--floor patch=...``) are not floors: they are set aside first."""
     from nhsim.floors import without_mats
 
@@ -594,7 +629,7 @@ def _floor(model: mujoco.MjModel, robot: set[int], wheel_bodies: set[int]) -> st
                 touched[other] = touched.get(other, 0) + 1
     if not touched:
         return None
-    return _label(model, mujoco.mjtObj.mjOBJ_GEOM, max(touched, key=touched.get))
+    return max(touched, key=touched.get)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -636,12 +671,14 @@ def derive(model: mujoco.MjModel, *, wheels: tuple[str, str], base: str | None =
     wheel_sets = (tuple(_rigid_subtree(model, wheel_bodies[0])), tuple(_rigid_subtree(model, wheel_bodies[1])))
     dofs = (int(model.jnt_dofadr[joints[0]]), int(model.jnt_dofadr[joints[1]]))
     label = functools.partial(_label, model)
+    floor = _floor(model, set(robot), set(wheel_sets[0] + wheel_sets[1]))
     return DDRDescription(
-        source=source, base_body=label(mujoco.mjtObj.mjOBJ_BODY, base_id),
+        source=source, base=base, base_body=label(mujoco.mjtObj.mjOBJ_BODY, base_id),
         free_joint=_name(model, mujoco.mjtObj.mjOBJ_JOINT, free_joint),
         free_body=label(mujoco.mjtObj.mjOBJ_BODY, free_body), wheel_joints=(wheels[0], wheels[1]),
         wheel_bodies=tuple(label(mujoco.mjtObj.mjOBJ_BODY, b) for b in wheel_bodies),
-        floor_geom=_floor(model, set(robot), set(wheel_sets[0] + wheel_sets[1])),
+        floor_geom=None if floor is None else label(mujoco.mjtObj.mjOBJ_GEOM, floor), floor_geom_id=floor,
+        wheel_joint_ids=joints,
         **geometry, **_inertia(model, data, robot, joints, geometry),
         **actuation,
         base_id=base_id, free_body_id=free_body, free_joint_id=free_joint, robot_body_ids=tuple(robot),
@@ -668,7 +705,7 @@ def _geometry(model, data, joints: tuple[int, int], base_id: int, wheels: tuple[
     midpoint = 0.5 * (c_left + c_right)
     R_base = data.xmat[base_id].reshape(3, 3)
     return dict(
-        wheel_geoms=(g_right, g_left), r=0.5 * (r_right + r_left), r_right=r_right, r_left=r_left,
+        wheel_geoms=(_labels(model, g_right), _labels(model, g_left)), wheel_geom_ids=(g_right, g_left), r=0.5 * (r_right + r_left), r_right=r_right, r_left=r_left,
         b=0.5 * abs(float((c_left - c_right) @ axes[0])), axis_sign=tuple(1 if a @ left > 0 else -1 for a in axes),
         wheel_axes=(_tuple(axes[0]), _tuple(axes[1])), forward=_tuple(forward), axle_midpoint=_tuple(midpoint),
         axle_midpoint_base=_tuple(R_base.T @ (midpoint - data.xpos[base_id])),
@@ -718,6 +755,10 @@ def _ctrlrange(model: mujoco.MjModel, a: int) -> tuple[float, float]:
     if model.actuator_ctrllimited[a]:
         return float(model.actuator_ctrlrange[a][0]), float(model.actuator_ctrlrange[a][1])
     return -math.inf, math.inf
+
+
+def _labels(model: mujoco.MjModel, geoms: tuple[int, ...]) -> tuple[str, ...]:
+    return tuple(_label(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in geoms)
 
 
 def _tuple(v: np.ndarray) -> tuple[float, ...]:

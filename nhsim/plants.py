@@ -133,10 +133,11 @@ SETTLE_S = 0.1  # the settle a robot whose wheels touch nothing at its start get
 
 
 def idle_wheels(robot: Robot, data: mujoco.MjData) -> list[str]:
-    """The robot's wheel geoms (``Roles.wheel_geoms``) in contact with nothing outside the robot itself
-    (a floor, a patch, any body of another tree) in ``data``'s contacts."""
-    model = robot.model
-    wheels = {model.geom(name).id: name for name in robot.roles.wheel_geoms}
+    """The labels of the robot's wheel geoms (``Roles.wheel_geoms``; ``geom #N`` where unnamed) in
+    contact with nothing outside the robot itself (a floor, a patch, any body of another tree) in
+    ``data``'s contacts."""
+    model, roles = robot.model, robot.roles
+    wheels = {int(g): roles.label(mujoco.mjtObj.mjOBJ_GEOM, g) for g in roles.wheel_geoms}
     root = model.body_rootid[model.geom_bodyid]
     touching = set()
     for g1, g2 in zip(data.contact.geom1[:data.ncon], data.contact.geom2[:data.ncon]):
@@ -521,10 +522,10 @@ class MujocoPlant:
         self.hold = SampleAndHold()
         self._rate_cmd = None
         self.native = native(self.backend.plugin_state) if native is not None else None
-        motors = [robot.model.actuator(n).id for n in robot.roles.motors]
+        motors = [int(a) for a in robot.roles.motors]
         views = self.backend.views
         self._motors = (motors, views.field("actuator_force"), views.field("ctrl")) if motors else None
-        wheels = [robot.model.geom(n).id for n in robot.roles.wheel_geoms]
+        wheels = [int(g) for g in robot.roles.wheel_geoms]
         self._wheels = (wheels, views.field("geom_xpos")) if wheel_positions and wheels else None
 
     def _native_loop(self):

@@ -30,7 +30,7 @@ import math
 import mujoco
 import numpy as np
 
-from nhsim.floors import Floor, Patch, apply_floor
+from nhsim.floors import Patch, add_mats
 from nhsim.models import load_spec
 
 __all__ = ["CAMERAS", "COLORS", "FramePlan", "FrameRenderer", "font_scale", "frame_times", "plan_frames", "readout",
@@ -305,7 +305,9 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
     """
     T, m = result.trajectory, result.metrics
     spec = load_spec(scene_of(m))
-    floor = spec.geom(m.get("robot_model", {}).get("floor_geom") or "floor") is not None
+    # A user's floor may be unnamed: its description says whether the wheels found one.
+    floor = (m["robot_model"].get("floor_geom") is not None if "robot_model" in m
+             else spec.geom("floor") is not None)
     missing = [k for k in ("t", "qpos", "qpos_ideal") + (("pose", "pose_ideal") if floor else ()) if k not in T]
     if missing:
         raise ValueError(f"a video needs the run's recorded {', '.join(missing)}; this result has "
@@ -459,9 +461,8 @@ class FrameRenderer:
     def __init__(self, plan: FramePlan):
         self.plan = plan
         spec = load_spec(plan.robot, friction=None if plan.robot.endswith(".xml") else plan.friction)
-        if plan.patches and spec.geom("floor") is not None:
-            apply_floor(spec, Floor(patches=tuple(Patch(*p) for p in plan.patches)), floor_geom="floor", wheel_geoms=(),
-                        robot=plan.robot)
+        if plan.patches and plan.camera != SIDE:  # drawn only: the frames' poses are the run's
+            add_mats(spec, tuple(Patch(*p) for p in plan.patches))
         # The offscreen framebuffer must hold the frame; visual settings only, physics untouched.
         spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, plan.width)
         spec.visual.global_.offheight = max(spec.visual.global_.offheight, plan.height)

@@ -219,8 +219,10 @@ def edited_robot(spec: Scenario, own: Robot | None, *, friction=None, mass=None,
 def _edited_spec(spec: Scenario, own: Robot | None, friction, edits: ModelEdits) -> mujoco.MjSpec:
     """The scene of nhsim's robot for ``spec`` (or of ``own``) with the friction and the edits set."""
     if own is None:
-        return edits.apply_spec(robot_class(spec.robot).roles, load_spec(spec.robot, friction=friction),
-                                robot=spec.robot)
+        scene = load_spec(spec.robot, friction=friction)
+        if edits == ModelEdits():
+            return scene
+        return edits.apply_spec(describe(spec.robot, load_model(spec.robot)).roles, scene, robot=spec.robot)
     return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name,
                                                                     source=own.source_file)
 

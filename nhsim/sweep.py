@@ -443,7 +443,7 @@ def check_grid_models(grid: Grid) -> None:
     axes = [a for a in grid.axes if a.model]
     if not axes:
         return
-    robot = base_robot(grid)
+    robot = base_robot(grid, {})  # its roles index the model source_spec compiles to (no patch mats)
     for values in itertools.product(*(a.values for a in axes)):
         edits = dict(zip((a.name for a in axes), values))
         try:

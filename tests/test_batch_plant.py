@@ -132,8 +132,9 @@ def test_swept_friction_is_the_friction_at_the_wheel_floor_contact():
     assert wheel_contact_friction(pitfall, 0) == [1.0, 1.0]
     # Equal priorities: element-wise maximum, so the plant sets floor and wheels together.
     spec = nhsim.load_spec("ddr")
-    for name in WHEEL_GEOMS:
-        spec.geom(name).priority = spec.geom(FLOOR).priority
+    for g in WHEEL_GEOMS:  # the roles are ids; the spec's elements by the model's names of them
+        name = MODEL.geom(g).name
+        spec.geom(name).priority = spec.geom(MODEL.geom(FLOOR).name).priority
         spec.geom(name).friction = [1.0, 0.005, 0.0001]
     tied = spec.compile()
     assert friction_geoms(tied, ROBOT.roles) == (FLOOR, *WHEEL_GEOMS)

@@ -124,8 +124,8 @@ def test_a_patch_as_large_as_allowed_is_one_the_wheels_stand_on():
     assert parse_floor([f"patch={-L},{-L},{L},{L},0.05"]).patches == (Patch(-L, -L, L, L, 0.05),)
     wheels = ("right_wheel_collision", "left_wheel_collision")
     spec = load_spec("ddr")
-    apply_floor(spec, parse_floor([f"patch={-L},{-L},{L},{L},0.05"]), floor_geom="floor", wheel_geoms=wheels,
-                robot="ddr")
+    apply_floor(spec, parse_floor([f"patch={-L},{-L},{L},{L},0.05"]), floor_geom=spec.geom("floor"),
+                wheel_geoms=[spec.geom(w) for w in wheels], robot="ddr")
     model = spec.compile()
     data = mujoco.MjData(model)
     for _ in range(250):

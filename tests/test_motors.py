@@ -24,8 +24,7 @@ def dc_model(*, input_voltage=False):
     roles = describe("ddr", nhsim.load_model("ddr")).roles
     spec = ModelEdits(motor="dc").apply_spec(roles, nhsim.load_spec("ddr"), robot="ddr")
     if input_voltage:  # the raw terminal voltage as ctrl (mjINPUT_VOLTAGE), to drive it open loop
-        for name in roles.motors:
-            a = spec.actuator(name)
+        for a in roles.in_spec(spec).motors:  # the roles are ids: their elements in the spec
             a.ctrlspec, a.ctrlrange = 8, [-SUPPLY, SUPPLY]
     return spec.compile(), roles
 

@@ -14,19 +14,25 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
 
 from nhsim.rate_loop import LinearIO, PlanarEmbedding
 
-__all__ = ["Robot", "Roles", "Accessor", "RobotState", "Dynamics", "Views", "DenseMass", "MomentArms"]
+__all__ = ["Robot", "Roles", "RoleNames", "SpecRoles", "wheel_friction_at_rest", "Accessor", "RobotState", "Dynamics", "Views", "DenseMass", "MomentArms"]
 
 
 @dataclasses.dataclass(frozen=True)
 class Roles:
-    """A robot's model elements by role, as model edits need them.
+    """A robot's model elements by role, by id on the compiled model they were read from, as model
+    edits, the plants and the metrics need them (:meth:`of` builds them from names or ids).
+
+    Ids, never names: a user's model may leave any element but the wheel hinges unnamed. Body,
+    joint and actuator ids are the same in every model nhsim compiles from the robot's scene; its
+    own additions are geoms of the world body (:mod:`nhsim.floors`' patch mats), so a geom is also
+    known by its body and rank in that body (``geom_keys``), which they leave as they were.
 
     Attributes:
       chassis: The body whose mass ``mass`` sets (its inertia scaled with it).
@@ -36,7 +42,126 @@ class Roles:
       motors: The wheels' actuators, which ``motor`` sets (torque motors or DC motors).
       forward: The robot's forward direction in the chassis body's frame, along which
         ``com_offset`` moves the chassis' centre of mass.
+      names: How messages name these elements: ((mjtObj, id, label), ...), each label the
+        element's name or ``'geom #N'`` (:func:`nhsim.elements.label`).
+      geom_keys: ((body id, rank among the body's geoms), ...) of ``floor`` (if any) and then
+        ``wheel_geoms``.
+      sizes: (nbody, njnt, nu) of the model the ids index.
     """
+
+    chassis: int
+    wheel_joints: tuple[int, ...]
+    wheel_geoms: tuple[int, ...]
+    floor: int | None = None
+    motors: tuple[int, ...] = ()
+    forward: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    names: tuple[tuple[int, int, str], ...] = ()
+    geom_keys: tuple[tuple[int, int], ...] = ()
+    sizes: tuple[int, int, int] = (0, 0, 0)
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel, *, chassis: int | str, wheel_joints: Sequence[int | str],
+           wheel_geoms: Sequence[int | str], floor: int | str | None, motors: Sequence[int | str] = (),
+           forward: Sequence[float] = (1.0, 0.0, 0.0),
+           names: Mapping[tuple[int, int], str] | None = None) -> "Roles":
+        """The roles of elements given by name or id, as ids on ``model``.
+
+        Args:
+          model: The compiled model.
+          chassis, wheel_joints, wheel_geoms, floor, motors, forward: See the attributes.
+          names: Labels to use instead of the model's, by (mjtObj, id) (a user's description
+            rebuilt on an edited model keeps the labels of the user's own file).
+
+        Raises:
+          KeyError: a name the model does not have.
+        """
+        from nhsim.elements import label
+
+        Obj = mujoco.mjtObj
+        body = int(model.body(chassis).id)
+        joints = tuple(int(model.joint(j).id) for j in wheel_joints)
+        geoms = tuple(int(model.geom(g).id) for g in wheel_geoms)
+        floor_id = None if floor is None else int(model.geom(floor).id)
+        actuators = tuple(int(model.actuator(a).id) for a in motors)
+        given = dict(names or {})
+        elements = [(Obj.mjOBJ_BODY, body), *((Obj.mjOBJ_JOINT, j) for j in joints),
+                    *((Obj.mjOBJ_GEOM, g) for g in ((floor_id,) if floor_id is not None else ()) + geoms),
+                    *((Obj.mjOBJ_ACTUATOR, a) for a in actuators)]
+        labelled = tuple((int(obj), i, given.get((int(obj), i)) or label(model, obj, i)) for obj, i in elements)
+        keys = tuple((int(model.geom_bodyid[g]), g - int(model.body_geomadr[model.geom_bodyid[g]]))
+                     for g in ((floor_id,) if floor_id is not None else ()) + geoms)
+        return cls(chassis=body, wheel_joints=joints, wheel_geoms=geoms, floor=floor_id, motors=actuators,
+                   forward=tuple(float(x) for x in forward), names=labelled, geom_keys=keys,
+                   sizes=(int(model.nbody), int(model.njnt), int(model.nu)))
+
+    def label(self, obj: mujoco.mjtObj, i: int) -> str:
+        """How a message names element ``i`` of kind ``obj`` (one of these roles')."""
+        for kind, j, text in self.names:
+            if kind == int(obj) and j == int(i):
+                return text
+        from nhsim.elements import KINDS
+
+        return f"{KINDS.get(obj, 'element')} #{int(i)}"
+
+    def labels(self, obj: mujoco.mjtObj, ids: Sequence[int]) -> tuple[str, ...]:
+        """:meth:`label` of each of ``ids``."""
+        return tuple(self.label(obj, i) for i in ids)
+
+    def in_spec(self, spec: mujoco.MjSpec) -> "SpecRoles":
+        """The elements of these roles in an MjSpec of the robot's scene: those that compile to
+        their ids (geoms: to their body and rank), read from one compile of the spec as it stands.
+
+        Raises:
+          ValueError: the spec compiles to a model of another structure (other bodies, joints or
+            actuators) than the one these roles were read from.
+        """
+        from nhsim.elements import spec_elements
+
+        Obj = mujoco.mjtObj
+        model, bodies = spec_elements(spec, Obj.mjOBJ_BODY)
+        sizes = (int(model.nbody), int(model.njnt), int(model.nu))
+        if sizes != self.sizes:
+            raise ValueError(f"these roles index a model of (nbody, njnt, nu) = {self.sizes}, this spec compiles to "
+                             f"{sizes}: read the roles from the spec's own compiled model")
+        joints = {int(e.id): e for e in spec.joints}
+        geoms = {int(e.id): e for e in spec.geoms}
+        actuators = {int(e.id): e for e in spec.actuators}
+        found = []
+        for b, rank in self.geom_keys:
+            if rank >= model.body_geomnum[b]:
+                raise ValueError(f"body #{b} of this spec has {model.body_geomnum[b]} geoms, the roles' model more: "
+                                 "read the roles from the spec's own compiled model")
+            found.append(geoms[int(model.body_geomadr[b]) + rank])
+        floor = found.pop(0) if self.floor is not None else None
+        return SpecRoles(model=model, chassis=bodies[self.chassis], wheel_joints=tuple(joints[j] for j in self.wheel_joints),
+                         wheel_geoms=tuple(found), floor=floor, motors=tuple(actuators[a] for a in self.motors))
+
+
+@dataclasses.dataclass(frozen=True)
+class SpecRoles:
+    """:class:`Roles` as the elements of an MjSpec (:meth:`Roles.in_spec`).
+
+    Attributes:
+      model: The spec compiled as it stood when the elements were read.
+      chassis: The chassis' ``MjsBody``.
+      wheel_joints: The wheel joints' ``MjsJoint``.
+      wheel_geoms: The wheel geoms' ``MjsGeom``.
+      floor: The floor's ``MjsGeom``, or None.
+      motors: The wheel motors' ``MjsActuator``.
+    """
+
+    model: mujoco.MjModel
+    chassis: Any
+    wheel_joints: tuple[Any, ...]
+    wheel_geoms: tuple[Any, ...]
+    floor: Any
+    motors: tuple[Any, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class RoleNames:
+    """nhsim's own robots' elements by role, by name (its models name each one): what
+    :meth:`Roles.of` resolves on a compiled model (:meth:`on`). See :class:`Roles`."""
 
     chassis: str
     wheel_joints: tuple[str, ...]
@@ -44,6 +169,11 @@ class Roles:
     floor: str | None = "floor"
     motors: tuple[str, ...] = ()
     forward: tuple[float, float, float] = (1.0, 0.0, 0.0)
+
+    def on(self, model: mujoco.MjModel) -> Roles:
+        """The :class:`Roles` of these names on a compiled model."""
+        return Roles.of(model, chassis=self.chassis, wheel_joints=self.wheel_joints, wheel_geoms=self.wheel_geoms,
+                        floor=self.floor, motors=self.motors, forward=self.forward)
 
 
 @dataclasses.dataclass
@@ -106,7 +236,8 @@ class RobotState:
 class Views:
     """Named (B, ...) live views into a backend's state, the same for one MjData and for a batch.
 
-    ``views.joint(name).qpos`` is (B, nqpos), ``views.field("qvel")`` (B, nv), on either backend.
+    ``views.joint(key).qpos`` is (B, nqpos) (``key`` an id or a name), ``views.field("qvel")`` (B, nv),
+    on either backend.
     """
 
     def __init__(self, source: Any, *, batch: bool, model: mujoco.MjModel | None = None):
@@ -115,17 +246,17 @@ class Views:
     def _rows(self, element):
         return element if self._batch else _Rows(element)
 
-    def joint(self, name: str):
-        return self._rows(self._source.joint(name))
+    def joint(self, key: int | str):
+        return self._rows(self._source.joint(key))
 
-    def body(self, name: str):
-        return self._rows(self._source.body(name))
+    def body(self, key: int | str):
+        return self._rows(self._source.body(key))
 
-    def actuator(self, name: str):
-        return self._rows(self._source.actuator(name))
+    def actuator(self, key: int | str):
+        return self._rows(self._source.actuator(key))
 
-    def sensor(self, name: str):
-        return self._rows(self._source.sensor(name))
+    def sensor(self, key: int | str):
+        return self._rows(self._source.sensor(key))
 
     def field(self, name: str) -> np.ndarray:
         return self._source.bind(name) if self._batch else getattr(self._source, name)[None]
@@ -232,7 +363,10 @@ class Robot(abc.ABC):
       m: Number of inputs u.
       channels: Number of torque channels k (what a torque layer outputs).
       heading: Index of the heading angle in q (kept continuous on physics).
-      roles: Element names by role, for model edits (:class:`nhsim.edits.ModelEdits`).
+      roles: Element ids by role on ``model``, for model edits (:class:`nhsim.edits.ModelEdits`),
+        the plants and the metrics.
+      role_names: nhsim's own robots' elements by name, which ``roles`` resolves on the model
+        (None for a description that sets ``roles`` itself).
       reads_step_fields: Whether the accessor records fields of the last step (a batch then keeps
         one MjData per simulation).
       input_coordinates: For a robot whose inputs are rates of some of its coordinates
@@ -247,6 +381,7 @@ class Robot(abc.ABC):
     channels: int = 2
     heading: int = 2
     roles: "Roles"
+    role_names: "RoleNames | None" = None
     # The accessor's sample reads fields the last step derived (an actuator's force), which only a
     # batch keeping one MjData per simulation holds.
     reads_step_fields: bool = False
@@ -259,6 +394,8 @@ class Robot(abc.ABC):
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
+        if self.role_names is not None:
+            self.roles = self.role_names.on(model)
         self.params = self.read_params(model)
 
     def on_model(self, model: mujoco.MjModel, *, wheel_radius_error: tuple[float, ...] | None = None) -> "Robot":
@@ -372,26 +509,26 @@ class Robot(abc.ABC):
           list with one entry per ``roles.wheel_geoms`` (None for a geom not touching the floor at
           rest); the floor geom's own friction when no wheel touches it at rest. None without a floor.
         """
-        if self.roles.floor is None:
+        roles = self.roles
+        if roles.floor is None:
             return None
         from nhsim.edits import friction_geoms
 
         try:
-            decides = friction_geoms(self.model, self.roles)
+            decides = friction_geoms(self.model, roles)
         except ValueError:  # a <pair>, or wheels of different priorities: MuJoCo's contacts tell
             decides = ()
-        if decides == (self.roles.floor,):
-            return float(self.model.geom(self.roles.floor).friction[0])
+        if decides == (roles.floor,):
+            return float(self.model.geom(roles.floor).friction[0])
         cached = self.__dict__.get("_floor_friction")
         if cached is not None and cached[0] is self.model:
             return cached[1]
-        from nhsim.doctor import wheel_friction
         from nhsim.floors import without_mats
 
-        values = wheel_friction(without_mats(self.model), floor=self.roles.floor, wheel_geoms=self.roles.wheel_geoms)
+        values = wheel_friction_at_rest(without_mats(self.model), floor=roles.floor, wheel_geoms=roles.wheel_geoms)
         touching = {v for v in values if v is not None}
         if not touching:
-            out = float(self.model.geom(self.roles.floor).friction[0])
+            out = float(self.model.geom(roles.floor).friction[0])
         else:
             out = touching.pop() if len(touching) == 1 else list(values)
         self.__dict__["_floor_friction"] = (self.model, out)
@@ -494,14 +631,18 @@ class DenseMass:
 
 
 class MomentArms:
-    """The dense (B, nv, k) moment arms of k actuators that each act on one degree of freedom."""
+    """The dense (B, nv, k) moment arms of k actuators (ids or names) that each act on one degree of
+    freedom."""
 
-    def __init__(self, model: mujoco.MjModel, views: Views, actuators: tuple[str, ...], batch: int):
-        self.ids = np.array([model.actuator(n).id for n in actuators])
-        for name in actuators:
-            if model.actuator(name).trntype[0] != mujoco.mjtTrn.mjTRN_JOINT:
-                raise ValueError(f"actuator {name!r} must drive its joint directly (joint transmission)")
-        self.dofs = np.array([model.jnt_dofadr[model.actuator(n).trnid[0]] for n in actuators])
+    def __init__(self, model: mujoco.MjModel, views: Views, actuators: Sequence[int | str], batch: int):
+        from nhsim.elements import label
+
+        self.ids = np.array([int(model.actuator(a).id) for a in actuators])  # ids or names
+        for a in self.ids:
+            if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                raise ValueError(f"actuator {label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)!r} must drive its joint "
+                                 "directly (joint transmission)")
+        self.dofs = np.array([model.jnt_dofadr[model.actuator_trnid[a, 0]] for a in self.ids])
         self.values, rowadr = views.field("actuator_moment"), views.field("moment_rowadr")
         rownnz, colind = views.field("moment_rownnz"), views.field("moment_colind")
         if np.any(rownnz[:, self.ids] != 1):
@@ -516,3 +657,30 @@ class MomentArms:
     def __call__(self) -> np.ndarray:
         self.out[self.rows, self.dofs, self.cols] = self.values[self.rows, self.adr]
         return self.out
+
+
+def wheel_friction_at_rest(model: mujoco.MjModel, *, floor: int, wheel_geoms: Sequence[int]) -> tuple[float | None, ...]:
+    """The sliding friction in effect between each wheel geom and the floor, read as ``nhsim doctor``
+    reads it: the model settles at rest (:func:`nhsim.doctor.at_rest`) and each wheel geom's
+    contacts with the floor give the friction MuJoCo mixed there (after ``<pair>``, ``priority``
+    and ``fricmix``).
+
+    Args:
+      model: The compiled model; it is not modified.
+      floor: The floor geom's id.
+      wheel_geoms: The wheels' collision geoms' ids.
+
+    Returns:
+      One value per wheel geom, in order; None for a geom that does not touch the floor at rest.
+    """
+    from nhsim.doctor import at_rest
+
+    data = at_rest(model)
+    wheels, found = set(int(g) for g in wheel_geoms), {}
+    for i in range(data.ncon):
+        c = data.contact[i]
+        g1, g2 = int(c.geom[0]), int(c.geom[1])
+        other = g2 if g1 == floor else g1 if g2 == floor else None
+        if other in wheels:
+            found.setdefault(other, float(c.friction[0]))
+    return tuple(found.get(int(g)) for g in wheel_geoms)

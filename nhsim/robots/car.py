@@ -24,7 +24,7 @@ from nhsim.metrics import drift_metrics, max_abs, rms
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
 from nhsim.robots.ddr import DDRParams
-from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
+from nhsim.robots.base import Accessor, Dynamics, Robot, RoleNames, Views
 from nhsim.robots.base import DenseMass
 from nhsim.robots.planar import place_planar, planar_pose
 
@@ -292,8 +292,8 @@ class Car(Robot):
     channels = 1
     driven = (0,)
     reads_step_fields = True  # the steering servo's force
-    roles = Roles(chassis=CHASSIS, wheel_joints=(*REAR_WHEELS, *FRONT_WHEELS),
-                  wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)), motors=MOTORS)
+    role_names = RoleNames(chassis=CHASSIS, wheel_joints=(*REAR_WHEELS, *FRONT_WHEELS),
+                           wheel_geoms=tuple(f"{w}_collision" for w in (*REAR_WHEELS, *FRONT_WHEELS)), motors=MOTORS)
 
     def read_params(self, model: mujoco.MjModel) -> CarParams:
         return car_params(model)

@@ -19,7 +19,7 @@ from nhsim import kinematics as kin
 from nhsim.rate_loop import LinearIO, PlanarEmbedding
 from nhsim.inertia import body_inertia, quat_to_mat
 from nhsim.kinematics import to_chained
-from nhsim.robots.base import Accessor, DenseMass, Dynamics, MomentArms, Robot, Roles, Views
+from nhsim.robots.base import Accessor, DenseMass, Dynamics, MomentArms, Robot, RoleNames, Roles, Views
 from nhsim.robots.planar import place_planar, planar_pose, remainder_2pi
 
 __all__ = ["DifferentialDrive", "DDRLayout", "DDRParams", "ddr_params", "ddr_model_values", "ddr_named",
@@ -30,6 +30,8 @@ CHASSIS = "chassis"
 ROOT = "root"
 WHEEL_JOINTS = ("right_wheel", "left_wheel")  # order [right, left], as in Eq. 14.31
 MOTORS = ("right_motor", "left_motor")
+ROLE_NAMES = RoleNames(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
+                       wheel_geoms=("right_wheel_collision", "left_wheel_collision"), motors=MOTORS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,28 +128,29 @@ def ddr_trajectory(one: dict[str, np.ndarray], one_ideal: dict[str, np.ndarray],
 
 @dataclasses.dataclass(frozen=True)
 class DDRLayout:
-    """Where a DDR's parts are in its model, by role (what differs between nhsim's DDR and a user's).
+    """Where a DDR's parts are in its model, by role and by id (what differs between nhsim's DDR and a
+    user's, whose elements may be unnamed).
 
     Attributes:
-      free_body: The body carrying the free joint (the robot's root).
+      free_body: Id of the body carrying the free joint (the robot's root).
       free_qposadr: The free joint's address in qpos (7 entries).
       free_dofadr: Its address in qvel (6 entries).
-      wheel_joints: (right, left) wheel hinge names.
-      actuators: The actuators that move the wheels (the columns of W).
+      wheel_joints: (right, left) ids of the wheel hinges.
+      actuators: Ids of the actuators that move the wheels (the columns of W).
       axis_sign: (2,) +1 where positive joint rotation drives the robot forward, else -1.
       axle_offset: (3,) the axle midpoint in the free body's frame (m).
       forward: (3,) forward (unit, horizontal at rest) in the free body's frame.
       quat0: (4,) the free body's orientation at qpos0; a start pose turns it about the vertical.
       height: The free body's height at qpos0 (m), kept when a start pose places the robot.
       W_pinv: (k, 2) ctrl per unit wheel torque, joint convention.
-      roles: Element names for model edits.
+      roles: The elements by role, for model edits.
     """
 
-    free_body: str
+    free_body: int
     free_qposadr: int
     free_dofadr: int
-    wheel_joints: tuple[str, str]
-    actuators: tuple[str, ...]
+    wheel_joints: tuple[int, int]
+    actuators: tuple[int, ...]
     axis_sign: tuple[float, float] = (1.0, 1.0)
     axle_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     forward: tuple[float, float, float] = (1.0, 0.0, 0.0)
@@ -171,10 +174,10 @@ def _builtin_layout(model: mujoco.MjModel) -> DDRLayout:
         if model.actuator(name).trntype[0] != mujoco.mjtTrn.mjTRN_JOINT:
             raise ValueError(f"actuator {name!r} must drive its wheel joint directly (joint transmission)")
     root = model.joint(ROOT)
-    return DDRLayout(free_body=CHASSIS, free_qposadr=int(root.qposadr[0]), free_dofadr=int(root.dofadr[0]),
-                     wheel_joints=WHEEL_JOINTS, actuators=MOTORS, height=float(model.body(CHASSIS).pos[2]),
-                     roles=Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS,
-                                 wheel_geoms=("right_wheel_collision", "left_wheel_collision"), motors=MOTORS))
+    return DDRLayout(free_body=int(model.body(CHASSIS).id), free_qposadr=int(root.qposadr[0]),
+                     free_dofadr=int(root.dofadr[0]), wheel_joints=tuple(int(model.joint(n).id) for n in WHEEL_JOINTS),
+                     actuators=tuple(int(model.actuator(n).id) for n in MOTORS),
+                     height=float(model.body(CHASSIS).pos[2]), roles=ROLE_NAMES.on(model))
 
 
 def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
@@ -190,14 +193,14 @@ def _mjcf_layout(model: mujoco.MjModel, d) -> DDRLayout:
     def clean(v):  # snap rounding noise of the frame transforms: exact 0 and +-1 where they are meant
         return tuple(float(np.round(x)) if abs(x - np.round(x)) < 1e-12 else float(x) for x in v)
 
-    named = model.body(body).name
     return DDRLayout(
-        free_body=named, free_qposadr=d.base_qposadr, free_dofadr=d.base_dofadr, wheel_joints=d.wheel_joints,
-        actuators=d.actuators, axis_sign=tuple(float(s) for s in d.axis_sign), axle_offset=clean(offset),
+        free_body=body, free_qposadr=d.base_qposadr, free_dofadr=d.base_dofadr, wheel_joints=d.wheel_joint_ids,
+        actuators=d.actuator_ids, axis_sign=tuple(float(s) for s in d.axis_sign), axle_offset=clean(offset),
         forward=clean(forward), quat0=tuple(float(x) for x in data.xquat[body]), height=float(p[2]),
         W_pinv=tuple(tuple(float(x) for x in row) for row in d.W_pinv),
-        roles=Roles(chassis=named, wheel_joints=d.wheel_joints, wheel_geoms=tuple(g for gs in d.wheel_geoms for g in gs),
-                    floor=d.floor_geom, motors=tuple(d.actuators), forward=clean(forward)))
+        roles=Roles.of(model, chassis=body, wheel_joints=d.wheel_joint_ids,
+                       wheel_geoms=tuple(g for gs in d.wheel_geom_ids for g in gs), floor=d.floor_geom_id,
+                       motors=d.actuator_ids, forward=clean(forward), names=d.labels()))
 
 
 class DifferentialDrive(Robot):
@@ -216,8 +219,6 @@ class DifferentialDrive(Robot):
 
     name = "ddr"
     n = 3
-    roles = Roles(chassis=CHASSIS, wheel_joints=WHEEL_JOINTS, wheel_geoms=("right_wheel_collision", "left_wheel_collision"),
-                  motors=MOTORS)  # nhsim's DDR; a user's: its layout's
 
     def __init__(self, model: mujoco.MjModel, *, description=None):
         self.description = description
@@ -258,8 +259,8 @@ class DifferentialDrive(Robot):
             return type(self)(model)
         from nhsim import mjcf_ddr
 
-        return type(self)(model, description=mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base_body,
-                                                              source=d.source))
+        derived = mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base, source=d.source)
+        return type(self)(model, description=derived.labelled_as(d))
 
     @property
     def torque_limit(self) -> np.ndarray:
@@ -322,8 +323,8 @@ class DifferentialDrive(Robot):
                 [q[:, 0], q[:, 1], np.full(len(q), lay.height), np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)], 1)
         else:
             out[:, root:root + 7] = _place_free(lay, q, np.full(len(q), lay.height))
-        for k, name in enumerate(lay.wheel_joints):
-            out[:, model.joint(name).qposadr[0]] = lay.axis_sign[k] * joint_angle[:, k]
+        for k, joint in enumerate(lay.wheel_joints):
+            out[:, model.jnt_qposadr[joint]] = lay.axis_sign[k] * joint_angle[:, k]
         return out
 
     def attach(self, views: Views) -> "_DDRAccessor":
@@ -378,10 +379,10 @@ class _DDRAccessor(Accessor):
         self.root_qvel = qvel[:, lay.free_dofadr:lay.free_dofadr + 6]
         self.wheel_qpos = [views.joint(n).qpos for n in lay.wheel_joints]
         self.wheel_qvel = [views.joint(n).qvel for n in lay.wheel_joints]
-        self.chassis_xmat = views.field("xmat")[:, model.body(lay.free_body).id]
+        self.chassis_xmat = views.field("xmat")[:, lay.free_body]
         self.ctrl = views.field("ctrl")
-        self.motor_ids = np.array([model.actuator(n).id for n in lay.actuators])
-        self.rate_dofs = tuple(int(model.joint(n).dofadr[0]) for n in lay.wheel_joints)
+        self.motor_ids = np.array(lay.actuators, dtype=int)
+        self.rate_dofs = tuple(int(model.jnt_dofadr[j]) for j in lay.wheel_joints)
         self.sign = np.asarray(lay.axis_sign, dtype=float)
         self.ctrl_map = np.asarray(lay.W_pinv, dtype=float) * self.sign  # ctrl = ctrl_map @ effort
         self.simple = lay.simple
@@ -495,7 +496,7 @@ class _DDRAccessor(Accessor):
         else:
             gain = model.actuator_gainprm[ids, 0]
             moments = tuple((i, c, float(gain[j] * self.ctrl_map[j, c])) for j, i in enumerate(ids) for c in (0, 1))
-        return PlanarEmbedding(qposadr=lay.free_qposadr, dofadr=lay.free_dofadr, body=int(model.body(lay.free_body).id),
+        return PlanarEmbedding(qposadr=lay.free_qposadr, dofadr=lay.free_dofadr, body=int(lay.free_body),
                                offset=tuple(float(x) for x in lay.axle_offset),
                                forward=tuple(float(x) for x in lay.forward), rows=rows, moments=moments)
 

@@ -22,7 +22,7 @@ from nhsim.rate_loop import LinearIO
 from nhsim.metrics import GRAVITY, rms
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
-from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
+from nhsim.robots.base import Accessor, Dynamics, Robot, RoleNames, Views
 from nhsim.robots.base import DenseMass, MomentArms
 
 __all__ = ["Disk", "DiskParams", "disk_params", "disk_metrics", "disk_trajectory", "plot_disk", "start_configuration"]
@@ -189,7 +189,7 @@ class Disk(Robot):
 
     name = "disk"
     n = 4
-    roles = Roles(chassis=BODY, wheel_joints=(ROLLING,), wheel_geoms=(COLLISION,))  # its torques are no wheel motors
+    role_names = RoleNames(chassis=BODY, wheel_joints=(ROLLING,), wheel_geoms=(COLLISION,))  # its torques are no wheel motors
 
     def read_params(self, model: mujoco.MjModel) -> DiskParams:
         return disk_params(model)

@@ -28,7 +28,7 @@ from nhsim import kinematics as kin
 from nhsim import kinematics_hopper as kh
 from nhsim.results import RunResult
 from nhsim.inertia import body_inertia
-from nhsim.robots.base import Accessor, Dynamics, Robot, Roles, Views
+from nhsim.robots.base import Accessor, Dynamics, Robot, RoleNames, Views
 from nhsim.robots.base import DenseMass, MomentArms
 
 __all__ = ["Hopper", "HopperParams", "hopper_params", "step_rotation", "leg_momentum", "row_dot", "make_hopper_layer", "gait_from", "hopper_metrics", "plot_hopper"]
@@ -292,7 +292,7 @@ class Hopper(Robot):
     n = 3
     heading = 2
     input_coordinates = (0, 1)
-    roles = Roles(chassis=TORSO, wheel_joints=SHAPE, wheel_geoms=(), floor=None)
+    role_names = RoleNames(chassis=TORSO, wheel_joints=SHAPE, wheel_geoms=(), floor=None)
     runs_user_planners = False  # its metrics and header read the gait's (HopperGait: duration, peak rates)
 
     def __init__(self, model: mujoco.MjModel):
