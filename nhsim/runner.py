@@ -183,7 +183,8 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     duration = check_timing(duration, dt, exact=given)
     period = planner_period(values["planner_rate"], dt)
     start = np.tile(robot_.start_configuration(values), (batch, 1))
-    if plant == "mujoco":  # before the progress bar: the physics plant's reset checks it again
+    if plant == "mujoco":  # before the progress bar: the physics plant checks them again
+        robot_.check_physics()
         check_wheel_contact(robot_, robot_.check_start(start))
     try:
         one, one_ideal, wall = simulate_against_ideal(

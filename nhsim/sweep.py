@@ -352,6 +352,8 @@ class Grid:
             if spec.robot != "ddr":
                 raise ValueError(f"--robot is a user's DDR; {self.scenario} is a scenario of the {spec.robot}")
             robot = base_robot(self)
+            if self.plant == "mujoco":
+                robot.check_physics()
             if "friction" in model_axes:
                 friction_geoms(robot.model, robot.roles)
         elif "friction" in model_axes:  # e.g. a scene without a floor has no friction to sweep

@@ -2,6 +2,9 @@
 style of MuJoCo's sample models and of models compiled from URDF. Only the two wheel hinges are
 named (``--wheels`` names them); the floor geom, the bodies, the free joint, the geoms and the
 actuators are not. nhsim finds them by id; messages and metrics.json label them ``geom #N``.
+
+Also the torque motors without limits (issue 19, item 3): refused in one line naming the actuators
+and the fix, before any work.
 """
 
 import csv
@@ -216,3 +219,56 @@ def test_messages_name_unnamed_elements_by_id(tmp_path):
 
     with pytest.raises(ValueError, match="the wheels are driven by 'actuator #1' \\(velocity servo\\)"):
         robot(variant(tmp_path, "servo", servo))
+
+
+def _unlimited(spec, actuators=(0, 1)):
+    for a in actuators:
+        by_id(spec.actuators, a).ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def test_torque_motors_without_limits_are_refused_naming_them(tmp_path):
+    """Torque motors with neither a ctrlrange (ctrllimited) nor a forcerange, on joints without an
+    actuatorfrcrange, give the wheels no torque limit, which the torque layers saturate at: the run
+    is refused in one line naming those actuators and the three fixes, before any work (the CLI:
+    exit 2, no folder). Only the unlimited ones are named; the ideal plant, which needs no torque,
+    still runs; a joint's actuatorfrcrange is a fix."""
+    free = variant(tmp_path, "free", _unlimited)
+    r = robot(free)
+    assert list(r.torque_limit) == [np.inf, np.inf]
+    with pytest.raises(ValueError) as raised:
+        nhsim.run("ddr-flatness", robot=r, **PLAN)
+    message = str(raised.value)
+    assert "actuators 'actuator #0', 'actuator #1'" in message and "wheels 'wheel_r', 'wheel_l'" in message
+    assert all(fix in message for fix in ("ctrlrange", "ctrllimited", "forcerange", "actuatorfrcrange"))
+    assert "\n" not in message and str(free) in message
+    assert nhsim.run("ddr-flatness", robot=r, plant="ideal", **PLAN).metrics["goal_error_m"] < 1e-6
+
+    one = robot(variant(tmp_path, "one", lambda s: _unlimited(s, (1,))))
+    assert list(one.torque_limit) == [1.5, np.inf]
+    with pytest.raises(ValueError, match="actuator 'actuator #1' puts no limit on the torque of wheel 'wheel_l',"):
+        nhsim.run("ddr-flatness", robot=one, **PLAN)
+
+    def fixed(spec):
+        _unlimited(spec)
+        for j in (1, 2):
+            joint = by_id(spec.joints, j)
+            joint.actfrclimited, joint.actfrcrange = mujoco.mjtLimited.mjLIMITED_TRUE, [-1.0, 1.0]
+
+    m = nhsim.run("ddr-flatness", robot=robot(variant(tmp_path, "fixed", fixed)), **PLAN).metrics
+    assert m["robot_model"]["torque_limit_nm"] == [1.0, 1.0] and m["drift_final_m"] < 1e-2
+
+    bad = cli("run", "ddr-flatness", "--robot", str(free), "--wheels", ",".join(WHEELS), "--out",
+              str(tmp_path / "bad"), cwd=tmp_path)
+    assert bad.returncode == 2 and "'actuator #0', 'actuator #1'" in bad.stderr, bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad").exists()
+
+
+def test_a_sweep_refuses_unlimited_motors_before_it_starts(tmp_path):
+    """The sweep's grid is refused at its definition, before any folder or point."""
+    from nhsim.scenarios import get_scenario
+    from nhsim.sweep import Grid, RobotFile, parse_axis
+
+    free = variant(tmp_path, "free", _unlimited)
+    with pytest.raises(ValueError, match="'actuator #0', 'actuator #1' put no limit"):
+        Grid(scenario="ddr-flatness", axes=(parse_axis("friction=0.5,0.9", get_scenario("ddr-flatness")),),
+             robot=RobotFile(source=str(free), wheels=WHEELS))

@@ -554,10 +554,17 @@ class Robot(abc.ABC):
         assume. A robot with :meth:`Accessor.encoders` implements it."""
         raise NotImplementedError(f"the {self.name}'s accessor reads encoders but its description has no dead_reckon")
 
+    def check_physics(self) -> None:
+        """Raises ValueError, in one line naming the elements and the fix, for a model the physics
+        plant's torque layers cannot drive (a user's DDR whose wheel torque has no limit); called
+        before any work of a run or a sweep on physics, and by :meth:`make_layer`."""
+
     def make_layer(self, values: dict[str, Any]) -> Any:
         """The torque layer a scenario's ``inner`` names, with this robot's limits and the scenario's
-        gains (by default the one rate loop or the one G^T B law)."""
+        gains (by default the one rate loop or the one G^T B law), after :meth:`check_physics`."""
         from nhsim.scenario import make_torque_layer
+
+        self.check_physics()
 
         return make_torque_layer(values, self)
 
