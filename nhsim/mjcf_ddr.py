@@ -25,7 +25,7 @@ import dataclasses
 import functools
 import math
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
@@ -33,6 +33,9 @@ import numpy as np
 from nhsim import rate_loop
 from nhsim.elements import label
 from nhsim.robots.ddr import DDRParams
+
+if TYPE_CHECKING:
+    from nhsim.urdf import UrdfBuild
 
 __all__ = ["DDRDescription", "derive", "load"]
 
@@ -107,6 +110,8 @@ class DDRDescription:
       actuator_ids: Ids of ``actuators``.
       actuator_ctrladr: Index of each of ``actuators`` in ``data.ctrl``.
       actuator_ctrlrange: (k, 2) ctrl range of each actuator (+-inf if not limited).
+      urdf: How the robot was built from a URDF (:class:`nhsim.urdf.UrdfBuild`: the file, the options,
+        what the build changed), or None for an MJCF; ``source`` is then the URDF.
     """
 
     source: str | None
@@ -155,6 +160,7 @@ class DDRDescription:
     actuator_ids: tuple[int, ...]
     actuator_ctrladr: tuple[int, ...]
     actuator_ctrlrange: tuple[tuple[float, float], ...]
+    urdf: UrdfBuild | None = None
 
     def params(self) -> DDRParams:
         """The :class:`nhsim.robots.ddr.DDRParams` of this robot: r and b as derived, the means of the
@@ -217,6 +223,7 @@ class DDRDescription:
             "torque_limit_nm": [_json_float(t) for t in self.torque_limit], "axis_sign": list(self.axis_sign),
             "W_nm_per_ctrl": [list(row) for row in self.W], "wheel_offset_forward_m": self.wheel_offset_forward,
             "com_offset_m": list(self.com_offset),
+            **({"urdf": self.urdf.as_dict()} if self.urdf is not None else {}),
         }
 
 
@@ -228,13 +235,15 @@ def _json_float(x: float) -> float | None:
 # Loading
 
 
-def load(path: str | Path, *, wheels: tuple[str, str], base: str | None = None,
+def load(path: str | Path, *, wheels: tuple[str, str] | None, base: str | None = None,
          check: Callable[[mujoco.MjModel], None] | None = None) -> tuple[mujoco.MjModel, DDRDescription]:
     """Compiles an MJCF file (a scene or a bare robot) and derives its :class:`DDRDescription`.
 
+    A ``.urdf`` file is built into nhsim's scene first (:func:`nhsim.urdf.load`, its default options).
+
     Args:
       path: The MJCF file; includes and assets resolve relative to it.
-      wheels: (right, left) wheel hinge joint names.
+      wheels: (right, left) wheel hinge joint names (None: a URDF's, found by themselves).
       base: The body whose +x is forward; default the body carrying the free joint.
       check: Called with the compiled model before it is derived (which steps it SETTLE_S), to
         refuse it first (e.g. :func:`nhsim.doctor.check_timestep`); its ValueError propagates.
@@ -246,6 +255,11 @@ def load(path: str | Path, *, wheels: tuple[str, str], base: str | None = None,
       ValueError: a missing file, an MJCF MuJoCo cannot parse or compile, or any refusal of
         :func:`derive`; always one line.
     """
+    from nhsim import urdf
+
+    if urdf.is_urdf(path):
+        model, description, _ = urdf.load(path, wheels=wheels, base=base, check=check)
+        return model, description
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no such MJCF file: {path}")

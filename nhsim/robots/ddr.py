@@ -227,12 +227,28 @@ class DifferentialDrive(Robot):
         super().__init__(model)
 
     @classmethod
-    def from_mjcf(cls, path, *, wheels: tuple[str, str], base: str | None = None) -> "DifferentialDrive":
-        """A user's DDR from an MJCF file (a scene, or a bare robot); ValueError in one line naming
-        what cannot work (no free base, wheels that are not hinges, no torque actuators, ...)."""
-        from nhsim import mjcf_ddr
+    def from_mjcf(cls, path, *, wheels: tuple[str, str] | None, base: str | None = None) -> "DifferentialDrive":
+        """A user's DDR from an MJCF file (a scene, or a bare robot), or from a ``.urdf`` file
+        (:meth:`from_urdf`, wheels None: found by themselves); ValueError in one line naming what
+        cannot work (no free base, wheels that are not hinges, no torque actuators, ...)."""
+        from nhsim import mjcf_ddr, urdf
 
+        if urdf.is_urdf(path):
+            return cls.from_urdf(path, wheels=wheels, base=base)
         model, description = mjcf_ddr.load(path, wheels=tuple(wheels), base=base)
+        return cls(model, description=description)
+
+    @classmethod
+    def from_urdf(cls, path, *, wheels: tuple[str, str] | None = None, base: str | None = None,
+                  torque_limit: float | None = None, package_path: tuple = ()) -> "DifferentialDrive":
+        """A user's DDR from a URDF file, built into nhsim's floor scene (:func:`nhsim.urdf.build`:
+        a free joint, torque motors at the wheels' effort limits or ``torque_limit`` N m, meshes and
+        ``package://`` URIs resolved relative to the file or in ``package_path``); the description
+        records the build (``description.urdf``), which edits and sweeps build again."""
+        from nhsim import urdf
+
+        model, description, _ = urdf.load(path, wheels=wheels, base=base, torque_limit=torque_limit,
+                                          package_path=package_path)
         return cls(model, description=description)
 
     def read_params(self, model: mujoco.MjModel) -> DDRParams:
@@ -251,6 +267,8 @@ class DifferentialDrive(Robot):
                              "need DifferentialDrive.from_mjcf(path, ...)")
         from nhsim import rate_loop
 
+        if self.description.urdf is not None:  # built again from the URDF, with the same options
+            return rate_loop.add_to(self.description.urdf.spec())
         return rate_loop.add_to(mujoco.MjSpec.from_file(self.description.source))
 
     def rebuild(self, model: mujoco.MjModel) -> "DifferentialDrive":
@@ -259,8 +277,8 @@ class DifferentialDrive(Robot):
             return type(self)(model)
         from nhsim import mjcf_ddr
 
-        derived = mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base, source=d.source)
-        return type(self)(model, description=derived.labelled_as(d))
+        derived = mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base, source=d.source).labelled_as(d)
+        return type(self)(model, description=dataclasses.replace(derived, urdf=d.urdf))
 
     def check_physics(self) -> None:
         """Refuses a user's DDR whose wheel torque has no limit: the torque layers saturate at it."""
