@@ -291,11 +291,11 @@ class DifferentialDrive(Robot):
         unbounded = [(j, name) for j, (name, a) in enumerate(zip(d.actuators, d.actuator_ids))
                      if not model.actuator_ctrllimited[a] and not model.actuator_forcelimited[a]]
         free = [name for j, name in unbounded if any(d.W_pinv[j][k] != 0 for k in rows)] or [n for _, n in unbounded]
-        where = "your DDR model" if d.source is None else f"your DDR model {d.source}"
+        where = f"your {self.name} model" + ("" if d.source is None else f" {d.source}")
         raise ValueError(f"{where}: actuator{'s' if len(free) > 1 else ''} {', '.join(repr(n) for n in free)} "
                          f"put{'' if len(free) > 1 else 's'} no limit on the torque of wheel"
-                         f"{'s' if len(wheels) > 1 else ''} {', '.join(repr(w) for w in wheels)}, and the torque "
-                         "layers saturate at the actuators' limit: give each motor a ctrlrange with "
+                         f"{'s' if len(wheels) > 1 else ''} {', '.join(repr(w) for w in wheels)}, a limit nhsim's "
+                         "torque layers need (they saturate at it): give each motor a ctrlrange with "
                          "ctrllimited=\"true\" (or a forcerange with forcelimited=\"true\"), or the wheel joints an "
                          "actuatorfrcrange")
 
