@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import signal
 import sys
@@ -83,12 +84,24 @@ def _video_options(args) -> dict | None:
     return options
 
 
-def add_robot_options(p: argparse.ArgumentParser) -> None:
-    """--robot PATH.xml --wheels RIGHT,LEFT [--base BODY]: a user's DDR under a DDR scenario."""
-    p.add_argument("--robot", default=None, metavar="PATH.xml",
-                   help="your own differential-drive MJCF instead of nhsim's DDR (needs --wheels)")
+def add_robot_options(p: argparse.ArgumentParser, *, save_mjcf: bool = False) -> None:
+    """--robot PATH.xml|PATH.urdf [--wheels RIGHT,LEFT] [--base BODY] [--torque-limit N_M]
+    [--package-path DIR]: a user's DDR under a DDR scenario; ``save_mjcf`` adds --save-mjcf PATH.xml
+    (a command that writes it after its work: :func:`save_robot`)."""
+    p.add_argument("--robot", default=None, metavar="PATH.xml|PATH.urdf",
+                   help="your own differential-drive MJCF (needs --wheels) or URDF (wheels found where unambiguous) "
+                        "instead of nhsim's DDR")
     p.add_argument("--wheels", default=None, metavar="RIGHT,LEFT", help="the right and left wheel hinge joints")
     p.add_argument("--base", default=None, metavar="BODY", help="the body whose +x is forward (default: the free body)")
+    p.add_argument("--torque-limit", type=number, default=None, metavar="N_M",
+                   help="URDF: the wheel motors' torque limit in N m (default: the wheel joints' <limit effort>)")
+    p.add_argument("--package-path", action="append", default=None, metavar="DIR",
+                   help="URDF: a folder holding the packages of package:// mesh URIs (repeatable; default: "
+                        "searched above the file)")
+    if save_mjcf:
+        p.add_argument("--save-mjcf", default=None, metavar="PATH.xml",
+                       help="URDF: also write the robot in nhsim's scene as nhsim built it (before --friction, "
+                            "--mass, ... edits), as MJCF to read and edit; --robot PATH.xml --wheels ... runs it again")
 
 
 def add_drift_options(p: argparse.ArgumentParser, *, each: str = "") -> None:
@@ -116,19 +129,88 @@ def drift_options(args) -> dict:
 
 
 def own_robot(args):
-    """The user's :class:`nhsim.robots.DifferentialDrive` of --robot/--wheels/--base, or None."""
+    """The user's :class:`nhsim.robots.DifferentialDrive` of the options of :func:`add_robot_options`,
+    or None (a URDF's wheels found by themselves and what its build changed: :func:`robot_notes`).
+
+    Raises:
+      ValueError: one line, before any work: options without --robot, URDF options on an MJCF,
+        --wheels missing for an MJCF or not two names, a --save-mjcf that cannot be written, and
+        every refusal of the file (:func:`nhsim.urdf.build`, :func:`nhsim.mjcf_ddr.derive`).
+    """
+    from nhsim.urdf import is_urdf
+
+    urdf_only = {"--torque-limit": getattr(args, "torque_limit", None),
+                 "--package-path": getattr(args, "package_path", None), "--save-mjcf": getattr(args, "save_mjcf", None)}
+    urdf_only = [k for k, v in urdf_only.items() if v is not None]
     if args.robot is None:
+        if urdf_only:
+            raise ValueError(f"{', '.join(urdf_only)} describe a --robot PATH.urdf; give --robot too")
         if args.wheels is not None or args.base is not None:
-            raise ValueError("--wheels and --base describe a --robot PATH.xml; give --robot too")
+            raise ValueError("--wheels and --base describe a --robot PATH.xml or PATH.urdf; give --robot too")
         return None
-    if args.wheels is None:
+    urdf = is_urdf(args.robot)
+    if not urdf and urdf_only:
+        raise ValueError(f"{', '.join(urdf_only)} apply to a --robot PATH.urdf, not to the MJCF {args.robot}")
+    if args.wheels is None and not urdf:
         raise ValueError("--robot needs --wheels RIGHT,LEFT: the names of its right and left wheel hinge joints")
-    wheels = tuple(w.strip() for w in args.wheels.split(","))
-    if len(wheels) != 2 or not all(wheels):
-        raise ValueError(f"--wheels takes two joint names RIGHT,LEFT, got {args.wheels!r}")
+    wheels = None
+    if args.wheels is not None:
+        wheels = tuple(w.strip() for w in args.wheels.split(","))
+        if len(wheels) != 2 or not all(wheels):
+            raise ValueError(f"--wheels takes two joint names RIGHT,LEFT, got {args.wheels!r}")
     from nhsim.robots.ddr import DifferentialDrive
 
-    return DifferentialDrive.from_mjcf(args.robot, wheels=wheels, base=args.base)
+    if not urdf:
+        return DifferentialDrive.from_mjcf(args.robot, wheels=wheels, base=args.base)
+    if getattr(args, "command", None) == "sweep" and (args.torque_limit is not None or args.package_path):
+        raise ValueError("--torque-limit and --package-path are not carried to the points of a sweep yet: write the "
+                         "model with nhsim run ... --robot URDF --save-mjcf PATH.xml and sweep --robot PATH.xml "
+                         "--wheels ...")
+    if getattr(args, "video", False):  # the video's scene is loaded from metrics.json's source, an MJCF or a name
+        raise ValueError("--video of a --robot URDF is not drawn yet: write the model with --save-mjcf PATH.xml, then "
+                         "run --robot PATH.xml --wheels RIGHT,LEFT --video (the same results)")
+    if getattr(args, "save_mjcf", None) is not None:
+        _check_save_mjcf(args)
+    return DifferentialDrive.from_urdf(args.robot, wheels=wheels, base=args.base, torque_limit=args.torque_limit,
+                                       package_path=tuple(args.package_path or ()))
+
+
+def robot_notes(robot) -> list[str]:
+    """One line each: the wheels of a URDF robot found by themselves, and what its build changed
+    (printed after a command's work, so that a refusal stays one line)."""
+    record = None if robot is None else getattr(robot.description, "urdf", None)
+    if record is None:
+        return []
+    return [line for line in (record.wheels_notice(), record.changes_notice()) if line]
+
+
+def _check_save_mjcf(args) -> None:
+    from nhsim.results import check_output_file
+
+    path = Path(args.save_mjcf)
+    if path.suffix.lower() != ".xml":
+        raise ValueError(f"--save-mjcf {args.save_mjcf} writes MJCF: give a PATH.xml (--robot PATH.xml reads it back)")
+    check_output_file(path, flag="--save-mjcf")
+    out = getattr(args, "out", None)
+    if out is None and getattr(args, "scenario", None):
+        out = str(Path("renders") / args.scenario)  # nhsim run's default folder
+    if out:
+        where = Path(os.path.abspath(path))
+        if Path(os.path.abspath(out)) in where.parents:
+            raise ValueError(f"--save-mjcf {args.save_mjcf} is inside --out {out}, which a run replaces whole: "
+                             "save it elsewhere")
+
+
+def save_robot(args, robot) -> str | None:
+    """Writes --save-mjcf (when given): the URDF robot as nhsim built it, as MJCF; returns the path written."""
+    path = getattr(args, "save_mjcf", None)
+    if path is None or robot is None or getattr(robot.description, "urdf", None) is None:
+        return None
+    from nhsim.urdf import save_mjcf
+
+    record = robot.description.urdf
+    save_mjcf(record.spec(), path, record=record)
+    return path
 
 
 def _cmd_run(args) -> int:
@@ -179,6 +261,11 @@ def _run(args, plots) -> int:
         print(f"odometry: {m['odometry_drift_final_m']:.4g} m from where the robot believes it is"
               + (f" (it believes it is {believed:.4g} m from the goal)" if believed is not None else ""))
     print(f"wrote {out}/metrics.json, trajectory.npz, plot.png" + (", video.mp4" if video is not None else ""))
+    saved = save_robot(args, robot)
+    if saved is not None:
+        print(f"wrote {saved} (the robot as nhsim built it from {args.robot}, MJCF)")
+    for line in robot_notes(robot):
+        print(f"note: {line}")
     return 0
 
 
@@ -202,7 +289,7 @@ def _parser() -> argparse.ArgumentParser:
     add_drift_options(r)
     r.add_argument("--duration", type=number, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
-    add_robot_options(r)
+    add_robot_options(r, save_mjcf=True)
     from nhsim.progress import add_progress_flags
 
     add_progress_flags(r)

@@ -8,10 +8,13 @@ robot with its mesh as ``package://turtle_description/meshes/base.obj``.
 
 MuJoCo compiles either as an arm welded to the world; :mod:`nhsim.urdf` builds the mobile robot
 (free joint, nhsim's floor scene, torque motors at the effort limits, one-point wheel contacts,
-a frictionless caster), and every run and edit goes through it.
+a frictionless caster), and every run, edit, sweep and the saved MJCF go through it.
 """
 
+import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
@@ -19,6 +22,7 @@ import numpy as np
 import pytest
 
 import nhsim
+from cli_refusal import assert_refused
 from nhsim import urdf
 from nhsim.robots import DifferentialDrive
 
@@ -31,6 +35,11 @@ WHEELS = ("wheel_right_joint", "wheel_left_joint")
 PLAN = {"tf": 10.0, "timing": "smooth", "goal": (1.0, 0.5, 0.0), "k": 2.0}
 # Wheel-PID gains for a 0.47 g m^2 M_w (nhsim's defaults fit the 9 kg Pioneer's, 60 times larger).
 PID = {"inner": "pid", "kp_w": 0.01, "ki_w": 0.1}
+PLAN_ARGS = ["--set", "tf=10", "--set", "timing=smooth", "--set", "goal=1,0.5,0", "--set", "k=2"]
+
+
+def nhsim_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "nhsim", *args], capture_output=True, text=True, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -194,6 +203,58 @@ def test_friction_mass_and_damping_edits_rebuild_the_urdf(turtle):
     assert m["drift_final_m"] < 5e-3
 
 
+def test_sweep_over_friction_of_a_urdf_robot(tmp_path):
+    """nhsim sweep --robot turtle.urdf (wheels found in each point's build): at friction 1 the plan
+    is followed to 5 mm; at 0.002, below the 0.0075 g sideways the plan asks, the turtle skids
+    0.59 m off (measured); each row records the friction in effect at its wheels."""
+    out = tmp_path / "sweep"
+    proc = nhsim_cli("sweep", "ddr-flatness", "--robot", str(TURTLE), "--param", "friction=0.002,1", *PLAN_ARGS,
+                     "--set", "inner=fl", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    import csv
+
+    with open(out / "results.csv") as f:
+        rows = {float(r["friction"]): r for r in csv.DictReader(f)}
+    assert sorted(rows) == [0.002, 1.0]
+    assert float(rows[1.0]["drift_final_m"]) < 5e-3
+    assert float(rows[0.002]["drift_final_m"]) > 0.02
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["grid"]["robot"]["source"] == str(TURTLE.resolve())
+
+
+# ---------------------------------------------------------------------------------------------
+# --save-mjcf
+
+
+def test_save_mjcf_round_trip_runs_bit_for_bit(tmp_path):
+    """nhsim run --robot turtle.urdf --save-mjcf T.xml writes the model as built (plain MuJoCo
+    compiles it: no nhsim plugin in it); --robot T.xml --wheels ... compiles to the same model
+    (mj_saveModel bytes) and runs to the same trajectory, every array equal."""
+    saved = tmp_path / "turtle.xml"
+    a = nhsim_cli("run", "ddr-flatness", "--robot", str(TURTLE), "--save-mjcf", str(saved), *PLAN_ARGS,
+                  "--set", "inner=fl", "--out", str(tmp_path / "a"))
+    assert a.returncode == 0, a.stderr
+    assert saved.is_file() and f"wrote {saved}" in a.stdout
+    plain = mujoco.MjSpec.from_file(str(saved)).compile()
+    assert plain.nplugin == 0 and plain.nactuator == 2
+    b = nhsim_cli("run", "ddr-flatness", "--robot", str(saved), "--wheels", ",".join(WHEELS), *PLAN_ARGS,
+                  "--set", "inner=fl", "--out", str(tmp_path / "b"))
+    assert b.returncode == 0, b.stderr
+    built, loaded = DifferentialDrive.from_urdf(TURTLE).model, DifferentialDrive.from_mjcf(saved, wheels=WHEELS).model
+    assert _mjb(built, tmp_path / "built.mjb") == _mjb(loaded, tmp_path / "loaded.mjb")
+    with np.load(tmp_path / "a" / "trajectory.npz") as ta, np.load(tmp_path / "b" / "trajectory.npz") as tb:
+        assert sorted(ta.files) == sorted(tb.files)
+        for key in ta.files:
+            np.testing.assert_array_equal(ta[key], tb[key], err_msg=key)
+    ma, mb = (json.loads((tmp_path / x / "metrics.json").read_text()) for x in "ab")
+    assert ma["drift_final_m"] == mb["drift_final_m"] and ma["drift_final_m"] < 5e-3
+
+
+def _mjb(model: mujoco.MjModel, path: Path) -> bytes:
+    mujoco.mj_saveModel(model, str(path), None)
+    return path.read_bytes()
+
+
 # ---------------------------------------------------------------------------------------------
 # Refusals
 
@@ -224,3 +285,38 @@ def test_ambiguous_wheels_are_named_with_wheels(tmp_path):
     robot = DifferentialDrive.from_urdf(four, wheels=("front_wheel_right_joint", "front_wheel_left_joint"))
     assert robot.description.wheel_joints == ("front_wheel_right_joint", "front_wheel_left_joint")
     assert robot.description.urdf.wheels_notice() is None
+
+
+def _refusals(tmp_path: Path) -> list[tuple[list[str], str]]:
+    bare = _without_effort_limits(tmp_path)
+    lonely = tmp_path / "lonely" / "turtle.urdf"
+    lonely.parent.mkdir()
+    shutil.copy(PACKAGED, lonely)
+    four = _four_wheels(tmp_path)
+    run = ["run", "ddr-flatness", *PLAN_ARGS, "--robot"]
+    return [
+        ([*run, str(tmp_path / "nowhere.urdf")], "no such URDF file"),
+        ([*run, str(bare)], "has no effort limit"),
+        ([*run, str(bare), "--torque-limit", "0"], "--torque-limit must be a positive finite torque"),
+        ([*run, str(four)], "cannot tell the wheels of"),
+        ([*run, str(four), "--wheels", "front_wheel_right_joint,nope"], "no joint named 'nope'"),
+        ([*run, str(lonely)], "give --package-path DIR"),
+        ([*run, str(lonely), "--package-path", str(tmp_path / "none")], "--package-path"),
+        ([*run, str(MODELS / "tendon_ddr.xml"), "--wheels", "spin_r,spin_l", "--torque-limit", "1"],
+         "apply to a --robot PATH.urdf"),
+        (["run", "ddr-flatness", "--torque-limit", "1"], "describe a --robot PATH.urdf"),
+        ([*run, str(TURTLE), "--save-mjcf", str(tmp_path / "t.urdf")], "give a PATH.xml"),
+        ([*run, str(TURTLE), "--video"], "--video of a --robot URDF is not drawn yet"),
+        ([*run, str(TURTLE), "--save-mjcf", str(tmp_path / "out" / "t.xml")], "inside --out"),
+        ([*run, str(TURTLE), "--encoder-noise", "0.1", "--save-mjcf", str(tmp_path / "t.xml")],
+         "encoder_noise applies to odometry feedback only"),
+        (["sweep", "ddr-flatness", "--param", "friction=0.5,1", "--robot", str(TURTLE), "--torque-limit", "1"],
+         "not carried to the points of a sweep"),
+    ]
+
+
+def test_cli_refuses_bad_urdf_input_in_one_line_and_writes_nothing(tmp_path):
+    """Each refusal: exit 2, one line on stderr, no --out folder and no --save-mjcf file."""
+    for args, message in _refusals(tmp_path):
+        assert_refused(args, message, tmp_path / "out", code=2)
+        assert not (tmp_path / "t.xml").exists()
