@@ -261,6 +261,10 @@ def _run(args, plots) -> int:
         print(f"odometry: {m['odometry_drift_final_m']:.4g} m from where the robot believes it is"
               + (f" (it believes it is {believed:.4g} m from the goal)" if believed is not None else ""))
     print(f"wrote {out}/metrics.json, trajectory.npz, plot.png" + (", video.mp4" if video is not None else ""))
+    from nhsim.gains import loop_warnings
+
+    for line in loop_warnings(m):
+        print(f"nhsim: warning: {line}", file=sys.stderr)
     saved = save_robot(args, robot)
     if saved is not None:
         print(f"wrote {saved} (the robot as nhsim built it from {args.robot}, MJCF)")

@@ -962,14 +962,15 @@ def _loop_findings(desc: DDRDescription, loop: LoopLimits) -> list[Finding]:
                    "radius {:.3g})" if loop.step_gain > 1.0 else "is sampled too coarsely (spectral radius {:.3g})")
         out.append(Finding(
             "loop-too-fast", "warning", "kp_w, ki_w",
-            f"with the default kp_w {loop.kp:g} N m s/rad the wheel-speed loop on this robot's M_w (smallest "
+            f"with nhsim's DDR's kp_w {loop.kp:g} N m s/rad the wheel-speed loop on this robot's M_w (smallest "
             f"eigenvalue {loop.inertia[0]:.3g} kg m^2) removes {loop.step_gain:.3g} of a speed error per {1e3 * dt:g} "
             f"ms step (kp_w dt / M_w, limit {LOOP_STEP_TOL:g}; pole {loop.bandwidth_hz:.3g} Hz against the step's "
             f"Nyquist {loop.nyquist_hz:.3g} Hz): the sampled loop " + verdict.format(loop.spectral_radius) +
             ", so the wheels do not track their speed commands as the planners assume, and torques at the limits "
             "can exceed the traction and spin the wheels (breaking no-slip)",
-            f"gains scaled to M_w, as nhsim.gains.fitted_wheel_pid fits them: --set kp_w={loop.fitted_kp:.3g} "
-            f"--set ki_w={loop.fitted_ki:.3g} (kp_w = omega max(M_ii) for a {loop.fitted_rate:.3g} rad/s pole, "
+            f"nhsim runs your robot with gains scaled to M_w unless you set kp_w (nhsim.gains.fitted_wheel_pid): "
+            f"kp_w={loop.fitted_kp:.3g}, "
+            f"ki_w={loop.fitted_ki:.3g} (kp_w = omega max(M_ii) for a {loop.fitted_rate:.3g} rad/s pole, "
             f"capped at kp_w dt / M_w 0.3, ki_w = 10 kp_w; kp_w dt / M_w {loop.fitted_step_gain:.3g}), or a smaller "
             "timestep", scope="loop"))
     return out

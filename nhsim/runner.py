@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from controllers.base import Planner, check_planner_output
+from nhsim.gains import torque_chatter_fraction
 from nhsim.floors import Floor, floor_values, friction_under, parse_floor
 from nhsim.integrate import TooStiff
 from nhsim.edits import (ModelEdits, apply_wheel_radius_error, chassis_values, check_motor, check_wheel_radius_error,
@@ -163,7 +164,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         spec = get_scenario(scenario)
         if kind is not None and kind != spec.robot:
             raise ValueError(f"{spec.name} is a scenario of the {spec.robot}, not of a {kind}")
-    values = resolve(spec.all_params, params, scenario=spec.name)
+    values = resolve(spec.all_params, {**gain_defaults(spec, own), **params}, scenario=spec.name)
     if motor is not None:
         check_motor(motor)
     floor = check_floor(floor)
@@ -197,6 +198,16 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         raise TooStiff(f"{e}; {stiffness_hint(spec, params, planner)}") from None
     return run_result(spec, robot_, values, hooks, one, one_ideal, planner=planner, plant=plant, dt=dt,
                       period=period, wall=wall, floor=floor)
+
+
+def gain_defaults(spec: Scenario, own: Robot | None) -> dict[str, float]:
+    """The gains a user's robot runs with where the run does not set them (:meth:`Robot.default_gains`,
+    fitted to the robot as given, before the run's model edits, so a sweep's points share them),
+    for the parameters ``spec`` has; none for nhsim's robots."""
+    if own is None:
+        return {}
+    names = {p.name for p in spec.all_params}
+    return {k: v for k, v in own.default_gains().items() if k in names}
 
 
 def edited_robot(spec: Scenario, own: Robot | None, *, friction=None, mass=None, damping=None, com_offset=None,
@@ -266,6 +277,9 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
         trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
         metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
     metrics["feedback"] = None if plant != "mujoco" else "truth"
+    # The loop's health (nhsim.gains.loop_warnings reads it): reversals of a channel between its limits.
+    metrics["torque_chatter_fraction"] = (torque_chatter_fraction(core["torque"], robot.torque_limit)
+                                          if plant == "mujoco" else None)
     if floor is not None:
         metrics.update(floor_values(floor))
         if floor.slope is not None:

@@ -66,7 +66,7 @@ from nhsim.plants import IdealPlant, MujocoPlant, SimulationError, check_feedbac
 from nhsim.progress import Bar
 from nhsim.results import atomic_write, check_writable, remove_strays, write_json
 from nhsim.robots import describe
-from nhsim.runner import PHYSICS_OPTIONS, check_plant_options, run, run_result
+from nhsim.runner import PHYSICS_OPTIONS, check_plant_options, gain_defaults, run, run_result
 from nhsim.scenario import Scenario
 from nhsim.scenarios import get_scenario
 
@@ -376,6 +376,8 @@ class Grid:
         spec = get_scenario(self.scenario)
         point = self.point(index)
         given = dict(self.fixed) | {k: v for k, v in point.items() if k not in MODEL_PARAMS and k not in OPTION_AXES}
+        # A user's robot's fitted gains, where the sweep does not set them, as nhsim.run fits them.
+        given = gain_defaults(spec, None if self.robot is None else base_robot(self, {})) | given
         return (resolve(spec.all_params, given, scenario=spec.name),
                 {k: v for k, v in point.items() if k in MODEL_PARAMS})
 

@@ -233,7 +233,7 @@ def test_the_default_wheel_loop_is_too_fast_for_a_light_robot_and_the_fix_is_the
     assert loop.fitted_kp == pytest.approx(100.0 * (3.375e-4 + 1.955e-4) / 2) and loop.fitted_rate == pytest.approx(100)
     assert loop.fitted_step_gain == pytest.approx(loop.fitted_kp * 1e-3 / 1.955e-4)
     assert loop.fitted_step_gain < gains.MAX_STEP_GAIN
-    assert f"--set kp_w={loop.fitted_kp:.3g} --set ki_w={loop.fitted_ki:.3g}" in found.fix
+    assert f"kp_w={loop.fitted_kp:.3g}, ki_w={loop.fitted_ki:.3g}" in found.fix and "unless you set kp_w" in found.fix
     # the torque limit's reach: 0.6 N m on c 0.0375 and M_w
     assert loop.top_wheel_speed == pytest.approx(16.0) and loop.top_speed == pytest.approx(0.48)
     assert loop.top_yaw_rate == pytest.approx(0.03 * 16.0 / 0.06)

@@ -89,3 +89,29 @@ def test_the_books_timing_warns_of_saturation_not_chatter():
     chatter = gains.torque_chatter_fraction(r.trajectory["torque"], np.full(2, 3.0))
     warnings = gains.loop_warnings({**r.metrics, "torque_chatter_fraction": chatter})
     assert len(warnings) == 1 and "at its limit 80.6 % of the run" in warnings[0]
+
+
+def test_a_users_robot_runs_with_fitted_gains_unless_the_run_sets_them():
+    """nhsim.run on a user's DDR records the fitted kp_w, ki_w (from the robot as given: a mass edit
+    keeps them, as a sweep's points share them); a kp_w given wins; nhsim's DDR keeps its 0.8, 8."""
+    robot = DifferentialDrive.from_mjcf(TENDON, wheels=("spin_r", "spin_l"))
+    kp, ki = gains.fitted_wheel_pid(wheel_inertia=robot.description.wheel_inertia(), dt=0.002)
+    fitted = nhsim.run("ddr-flatness", robot=robot, mass=1.0, duration=0.1, **PLAN).metrics["params"]
+    assert (fitted["kp_w"], fitted["ki_w"]) == (kp, ki)
+    given = nhsim.run("ddr-flatness", robot=robot, duration=0.1, kp_w=0.5, **PLAN).metrics["params"]
+    assert (given["kp_w"], given["ki_w"]) == (0.5, ki)
+    own = nhsim.run("ddr-flatness", duration=0.1).metrics["params"]
+    assert (own["kp_w"], own["ki_w"]) == (0.8, 8.0)
+
+
+def test_the_cli_warns_in_one_line_each(tmp_path):
+    """The book's tf = 1 s saturates: the run still writes its folder and exits 0, and stderr holds
+    exactly the saturation warning."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and (tmp_path / "run" / "metrics.json").exists()
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("nhsim: warning: the torque was at its limit 80.6 %"), done.stderr

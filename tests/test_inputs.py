@@ -161,7 +161,8 @@ def test_a_run_draws_its_progress_on_a_terminal_only(tmp_path):
     """nhsim run draws a tqdm bar of the simulated seconds with --progress, one per plant (physics,
     then the ideal plant), each ending at the run's own 2 s (one bar of both plants read 4.0 s for
     a 2 s run), and nothing on a pipe by default."""
-    base = [sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=1"]
+    base = [sys.executable, "-m", "nhsim", "run", "ddr-flatness", "--set", "tf=8", "--set", "timing=smooth",
+            "--duration", "2"]  # within the torque: no warning either
     drawn = subprocess.run([*base, "--progress", "--out", str(tmp_path / "a")], capture_output=True, text=True)
     assert drawn.returncode == 0, drawn.stderr
     finals = [line.split(":")[0] for line in drawn.stderr.replace("\r", "\n").splitlines() if "100%" in line]

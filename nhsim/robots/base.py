@@ -484,6 +484,12 @@ class Robot(abc.ABC):
 
         return STACK_PARAMS
 
+    def default_gains(self) -> dict[str, float]:
+        """The torque layers' gains this robot runs with where the run does not set them, by parameter
+        name (kp_w, ki_w): none for nhsim's robots, whose scenarios declare theirs; a user's robot has
+        them fitted to its compiled model (:mod:`nhsim.gains`)."""
+        return {}
+
     def planner_values(self, values: dict[str, Any]) -> dict[str, Any]:
         """A scenario's resolved values as its planner hooks read them (a robot may add what the
         compiled model decides, or refuse values it cannot take)."""

@@ -299,6 +299,16 @@ class DifferentialDrive(Robot):
                          "ctrllimited=\"true\" (or a forcerange with forcelimited=\"true\"), or the wheel joints an "
                          "actuatorfrcrange")
 
+    def default_gains(self) -> dict[str, float]:
+        """A user's DDR: the wheel-speed PID gains fitted to its M_w and timestep
+        (:func:`nhsim.gains.fitted_wheel_pid`); nhsim's DDR: none (its scenarios declare kp_w 0.8, ki_w 8)."""
+        if self.description is None:
+            return {}
+        from nhsim.gains import fitted_wheel_pid
+
+        kp, ki = fitted_wheel_pid(wheel_inertia=self.description.wheel_inertia(), dt=float(self.model.opt.timestep))
+        return {"kp_w": kp, "ki_w": ki}
+
     @property
     def torque_limit(self) -> np.ndarray:
         if self.description is None:
