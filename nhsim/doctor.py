@@ -43,7 +43,7 @@ if TYPE_CHECKING:  # MuJoCo is imported where it is used: building the CLI parse
     from nhsim.mjcf_ddr import DDRDescription
 
 __all__ = ["Finding", "ContactReading", "CreepTest", "TorqueStep", "Drive", "LoopLimits", "Report", "load",
-           "diagnose", "format_report", "add_parser", "check_timestep", "planned_steps", "at_rest", "read_contacts",
+           "load_urdf", "diagnose", "format_report", "add_parser", "check_timestep", "planned_steps", "at_rest", "read_contacts",
            "wheel_friction", "step_window", "CREEP_LIMIT", "EQ_14_31_TOL", "LOOP_STEP_TOL", "MAX_STEPS",
            "MAX_TIMESTEP"]
 
@@ -1186,6 +1186,36 @@ def load(source: str | Path | mujoco.MjSpec, *, wheels: tuple[str, str], base: s
                                                                                              damping)
 
 
+def load_urdf(path: str | Path, *, wheels: tuple[str, str] | None = None, base: str | None = None,
+              torque_limit: float | None = None, package_path: Sequence[str | Path] = (),
+              check: Callable[[mujoco.MjModel], None] | None = None) -> tuple[mujoco.MjModel, DDRDescription, Drive]:
+    """Builds a URDF robot as ``nhsim run --robot PATH.urdf`` does and compiles it for :func:`diagnose`.
+
+    The spec is :func:`nhsim.urdf.build`'s (a free joint, nhsim's floor scene, torque motors, one-point
+    wheels, frictionless casters), so the doctor examines the robot nhsim drives, not the arm welded
+    to the world that MuJoCo's URDF import compiles.
+
+    Args:
+      path: The URDF file.
+      wheels: (right, left) wheel joints; None to find them as ``nhsim run`` does.
+      base: The body whose +x is forward; default the root link.
+      torque_limit: The wheel motors' torque limit (N m) in place of the joints' ``<limit effort>``.
+      package_path: Folders searched for ``package://`` mesh URIs.
+      check: As :func:`load`'s.
+
+    Returns:
+      As :func:`load`: the description's ``source`` is the URDF and its ``urdf`` the build's record.
+
+    Raises:
+      ValueError: one line: any refusal of :func:`nhsim.urdf.build` or of :func:`load`.
+    """
+    from nhsim import urdf
+
+    spec, record = urdf.build(path, wheels=wheels, base=base, torque_limit=torque_limit, package_path=package_path)
+    model, desc, drive = load(spec, wheels=record.built_wheels, base=base, check=check)
+    return model, dataclasses.replace(desc, source=record.path, urdf=record), drive
+
+
 def diagnose(model: mujoco.MjModel, description: DDRDescription, drive: Drive | None = None) -> Report:
     """Runs the checkup on a compiled model; see the module docstring for what it measures.
 
@@ -1317,19 +1347,47 @@ def _parse_wheels(text: str) -> tuple[str, str]:
 
 
 def _handler(args) -> int:
-    model, desc, drive = load(args.path, wheels=_parse_wheels(args.wheels), base=args.base,
-                              check=lambda m: check_timestep(m.opt.timestep))  # before derive steps it
+    from nhsim.urdf import is_urdf
+
+    check = lambda m: check_timestep(m.opt.timestep)  # noqa: E731 (before derive steps it)
+    wheels = None if args.wheels is None else _parse_wheels(args.wheels)
+    urdf_only = [flag for flag, v in (("--torque-limit", args.torque_limit), ("--package-path", args.package_path))
+                 if v is not None]
+    if is_urdf(args.path):
+        model, desc, drive = load_urdf(args.path, wheels=wheels, base=args.base, torque_limit=args.torque_limit,
+                                       package_path=tuple(args.package_path or ()), check=check)
+    elif urdf_only:
+        raise ValueError(f"{', '.join(urdf_only)} apply to a URDF, not to the MJCF {args.path}")
+    elif wheels is None:
+        raise ValueError(f"nhsim doctor {args.path} needs --wheels RIGHT,LEFT: the names of its right and left wheel "
+                         "hinge joints (a URDF's are found by themselves)")
+    else:
+        model, desc, drive = load(args.path, wheels=wheels, base=args.base, check=check)
     report = diagnose(model, desc, drive)
     print(json.dumps(report.as_dict()) if args.json else format_report(report))
+    if desc.urdf is not None and not args.json:  # after the work, as nhsim run prints them
+        for line in (desc.urdf.wheels_notice(), desc.urdf.changes_notice()):
+            if line:
+                print(f"note: {line}")
     return 0
 
 
 def add_parser(subparsers) -> None:
-    """Adds ``nhsim doctor PATH.xml --wheels RIGHT,LEFT [--base BODY] [--json]``."""
-    p = subparsers.add_parser("doctor", help="check a differential-drive MJCF against the no-slip model and Eq. 14.31")
-    p.add_argument("path", metavar="PATH.xml", help="the MJCF (scene or bare robot)")
-    p.add_argument("--wheels", required=True, metavar="RIGHT,LEFT", help="the wheel hinge joints, right first")
+    """Adds ``nhsim doctor PATH.xml --wheels RIGHT,LEFT [--base BODY] [--json]`` and, for a URDF,
+    ``nhsim doctor PATH.urdf [--wheels RIGHT,LEFT] [--torque-limit N_M] [--package-path DIR]``."""
+    from nhsim.params import number_option
+
+    p = subparsers.add_parser("doctor", help="check a differential-drive MJCF or URDF against the no-slip model and "
+                                             "Eq. 14.31")
+    p.add_argument("path", metavar="PATH.xml|PATH.urdf",
+                   help="the MJCF (scene or bare robot), or a URDF (built into nhsim's scene as nhsim run builds it)")
+    p.add_argument("--wheels", default=None, metavar="RIGHT,LEFT",
+                   help="the wheel hinge joints, right first (an MJCF needs them; a URDF's are found by themselves)")
     p.add_argument("--base", default=None, metavar="BODY", help="the body whose +x is forward "
                    "(default: the body carrying the free joint)")
+    p.add_argument("--torque-limit", type=number_option, default=None, metavar="N_M",
+                   help="URDF: the wheel motors' torque limit in N m (default: the wheel joints' <limit effort>)")
+    p.add_argument("--package-path", action="append", default=None, metavar="DIR",
+                   help="URDF: a folder holding the packages of package:// mesh URIs (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_handler)

@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 
 from nhsim.floors import Patch, add_mats
-from nhsim.models import load_spec
+from nhsim.models import ROBOTS, load_spec
 
 __all__ = ["CAMERAS", "COLORS", "FramePlan", "FrameRenderer", "font_scale", "frame_times", "plan_frames", "readout",
            "simplify_path"]
@@ -71,8 +71,37 @@ MAX_SEGMENTS = 1500     # per path; the tolerance grows until a path fits
 
 
 def scene_of(metrics: dict) -> str:
-    """What :func:`nhsim.load_spec` loads for a run's video: the robot's name, or a user's MJCF file."""
+    """What a run's video loads (:func:`scene_spec`): the robot's name, or a user's MJCF or URDF file."""
     return metrics.get("robot_model", {}).get("source") or metrics["robot"]
+
+
+def urdf_of(metrics: dict) -> dict | None:
+    """A URDF robot's build as metrics.json records it (``robot_model.urdf``), or None."""
+    return metrics.get("robot_model", {}).get("urdf")
+
+
+def scene_spec(robot: str, *, urdf: dict | None = None, friction: float | None = None) -> mujoco.MjSpec:
+    """The scene a video draws, as an MjSpec with nhsim's rate loop (what the run's qpos indexes).
+
+    Args:
+      robot: A robot name, or a user's MJCF file (:func:`nhsim.load_spec`).
+      urdf: A URDF robot's build record (metrics.json's ``robot_model.urdf``): the robot is built
+        again from its file with the same wheels, torque limit and package path
+        (:func:`nhsim.urdf.build`), in place of loading ``robot``.
+      friction: The floor's friction for one of nhsim's robots (a user's file is drawn as written).
+
+    Raises:
+      ValueError: one line: what :func:`nhsim.load_spec` or :func:`nhsim.urdf.build` refuses.
+    """
+    if urdf is None:
+        return load_spec(robot, friction=friction if robot in ROBOTS else None)
+    from nhsim import rate_loop
+    from nhsim.urdf import build
+
+    # The wheels as built: the same build as the run's, without finding them again.
+    spec, _ = build(urdf["path"], wheels=tuple(urdf["wheels"]), torque_limit=urdf["torque_limit_nm"],
+                    package_path=tuple(urdf["package_path"]))
+    return rate_loop.add_to(spec)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +109,7 @@ class FramePlan:
     """Everything needed to draw the frames of one run's video (picklable, numpy only).
 
     Attributes:
-      robot: Robot name, or a user's MJCF file, for :func:`nhsim.load_spec`.
+      robot: Robot name, or a user's MJCF or URDF file (:func:`scene_spec`).
       friction: Wheel-floor friction of the run (the model is compiled with it): one number, or a
         list (right, left; None for a wheel off the floor) where a user's wheels mix differently
         with the floor (metrics.json's ``friction``); None for a scene without a floor.
@@ -111,6 +140,8 @@ class FramePlan:
       patches: The floor's friction patches [x0, y0, x1, y1, mu], drawn as mats.
       wheel_friction: (K, wheels) the friction under each wheel at each frame (the last sample at
         or before it), where the run recorded it (a floor with patches); else None.
+      urdf: A URDF robot's build record (metrics.json's ``robot_model.urdf``), which
+        :func:`scene_spec` builds the scene from again; None otherwise.
     """
 
     robot: str
@@ -135,6 +166,7 @@ class FramePlan:
     angles: np.ndarray | None = None
     patches: tuple = ()  # the floor's friction patches [x0, y0, x1, y1, mu], drawn as mats
     wheel_friction: np.ndarray | None = None  # (K, wheels) the friction under each wheel, or None
+    urdf: dict | None = None  # a URDF robot's build record (metrics.json's robot_model.urdf), or None
 
     @property
     def num_frames(self) -> int:
@@ -304,7 +336,7 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
       ValueError: the trajectory lacks what a frame shows.
     """
     T, m = result.trajectory, result.metrics
-    spec = load_spec(scene_of(m))
+    spec = scene_spec(scene_of(m), urdf=urdf_of(m))
     # A user's floor may be unnamed: its description says whether the wheels found one.
     floor = (m["robot_model"].get("floor_geom") is not None if "robot_model" in m
              else spec.geom("floor") is not None)
@@ -345,7 +377,8 @@ def plan_frames(result, *, width: int, height: int, fps: float, speed: float, ca
         view = np.array([0.0, 0.0, FOLLOW_DISTANCE, _follow_azimuth(pose_ideal), FOLLOW_ELEVATION])
         ribbon = FOLLOW_RIBBON
     return FramePlan(
-        robot=scene_of(m), friction=m["friction"], width=width, height=height, camera=camera, t=times,
+        robot=scene_of(m), urdf=urdf_of(m), friction=m["friction"], width=width, height=height, camera=camera,
+        t=times,
         qpos=_interpolate(t, np.asarray(T["qpos"], dtype=float), times),
         qpos_ideal=_interpolate(t, np.asarray(T["qpos_ideal"], dtype=float), times),
         drift=np.hypot(*(position - position_ideal).T), ideal_path=ideal_path, reference_path=reference_path,
@@ -460,7 +493,7 @@ class FrameRenderer:
 
     def __init__(self, plan: FramePlan):
         self.plan = plan
-        spec = load_spec(plan.robot, friction=None if plan.robot.endswith(".xml") else plan.friction)
+        spec = scene_spec(plan.robot, urdf=plan.urdf, friction=plan.friction)
         if plan.patches and plan.camera != SIDE:  # drawn only: the frames' poses are the run's
             add_mats(spec, tuple(Patch(*p) for p in plan.patches))
         # The offscreen framebuffer must hold the frame; visual settings only, physics untouched.

@@ -238,20 +238,63 @@ def _unique(name: str, values: list) -> tuple:
 
 @dataclasses.dataclass(frozen=True)
 class RobotFile:
-    """A user's DDR for a sweep: its MJCF file and wheel joints (see ``nhsim run --robot``).
+    """A user's DDR for a sweep: its MJCF or URDF file and how it is read (see ``nhsim run --robot``).
+
+    Every point builds the robot again from these (a URDF through :func:`nhsim.urdf.build`, with
+    the same options), so they are part of the grid's identity (``sweep.json``'s ``grid.robot``).
 
     Attributes:
-      source: The MJCF file (absolute path).
-      wheels: (right, left) wheel hinge joint names.
-      base: The body whose +x is forward, or None for the free body.
+      source: The MJCF or URDF file (absolute path).
+      wheels: (right, left) wheel hinge joint names; None for a URDF's found by themselves.
+      base: The body whose +x is forward, or None for the free body (a URDF's root link).
+      torque_limit: URDF only: the wheel motors' torque limit (N m) in place of the joints'
+        ``<limit effort>``, or None for the file's.
+      package_path: URDF only: folders searched for ``package://`` mesh URIs (absolute paths).
+
+    Raises:
+      ValueError: one line: no wheels for an MJCF, or URDF options on an MJCF.
     """
 
     source: str
-    wheels: tuple[str, str]
+    wheels: tuple[str, str] | None
     base: str | None = None
+    torque_limit: float | None = None
+    package_path: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "package_path", tuple(str(d) for d in self.package_path))
+        if self.wheels is not None:
+            object.__setattr__(self, "wheels", tuple(self.wheels))
+        if not self.urdf:
+            given = [k for k, v in (("torque_limit", self.torque_limit is not None),
+                                    ("package_path", bool(self.package_path))) if v]
+            if given:
+                raise ValueError(f"{', '.join(given)} apply to a URDF robot, not to the MJCF {self.source}")
+            if self.wheels is None:
+                raise ValueError(f"the MJCF robot {self.source} needs its wheels: RobotFile(..., wheels=(RIGHT, LEFT))")
+
+    @property
+    def urdf(self) -> bool:
+        """Whether the source is a URDF file."""
+        from nhsim.urdf import is_urdf
+
+        return is_urdf(self.source)
+
+    def load(self):
+        """The robot as every point of the sweep starts from (:class:`nhsim.robots.DifferentialDrive`)."""
+        from nhsim.robots.ddr import DifferentialDrive
+
+        if self.urdf:
+            return DifferentialDrive.from_urdf(self.source, wheels=self.wheels, base=self.base,
+                                               torque_limit=self.torque_limit, package_path=self.package_path)
+        return DifferentialDrive.from_mjcf(self.source, wheels=self.wheels, base=self.base)
 
     def describe(self) -> dict[str, Any]:
-        return {"source": self.source, "wheels": list(self.wheels), "base": self.base}
+        """For sweep.json's grid (its identity); a URDF's build options included."""
+        out = {"source": self.source, "wheels": None if self.wheels is None else list(self.wheels), "base": self.base}
+        if self.urdf:
+            out |= {"torque_limit_nm": self.torque_limit, "package_path": list(self.package_path)}
+        return out
 
 
 _ROBOTS: dict[Any, Any] = {}
@@ -268,9 +311,7 @@ def base_robot(grid: "Grid", options: dict[str, Any] | None = None):
         if grid.robot is None:
             robot = describe(key[0], load_model(key[0]))
         else:
-            from nhsim.robots.ddr import DifferentialDrive
-
-            robot = DifferentialDrive.from_mjcf(grid.robot.source, wheels=grid.robot.wheels, base=grid.robot.base)
+            robot = grid.robot.load()
         if structural:
             from nhsim.runner import edited_robot
 

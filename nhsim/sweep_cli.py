@@ -78,8 +78,13 @@ def _cmd_sweep(args) -> int:
     from nhsim.sweep import RobotFile
 
     own = own_robot(args)  # refuses a bad file or wheels in one line before anything is written
-    robot = None if own is None else RobotFile(source=own.description.source, wheels=own.description.wheel_joints,
-                                               base=args.base)
+    robot = None
+    if own is not None:
+        built = own.description.urdf  # a URDF's build options, carried to every point
+        robot = RobotFile(source=own.description.source, base=args.base,
+                          wheels=own.description.wheel_joints if built is None else built.wheels,
+                          **({} if built is None else {"torque_limit": built.torque_limit,
+                                                       "package_path": built.package_path}))
     from nhsim.cli import drift_options
 
     options = tuple(drift_options(args).items())
