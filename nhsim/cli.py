@@ -249,7 +249,7 @@ def _run(args, plots) -> int:
     robot = own_robot(args)
     result = nhsim.run(args.scenario, robot=robot, plant=args.plant, friction=args.friction, mass=args.mass,
                        damping=args.damping, com_offset=args.com_offset, duration=args.duration,
-                       progress=args.progress, **drift_options(args), **params)
+                       progress=args.progress, actuation=args.actuation, **drift_options(args), **params)
     result.save(out, video=video is not None, draw_plot=plots.draw, **(video or {}))
     m = result.metrics
     print(f"{m['scenario']} on {m['plant']}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; "
@@ -270,6 +270,11 @@ def _run(args, plots) -> int:
         print(f"wrote {saved} (the robot as nhsim built it from {args.robot}, MJCF)")
     for line in robot_notes(robot):
         print(f"note: {line}")
+    actuation = (m.get("robot_model") or {}).get("actuation")
+    if actuation is not None and args.actuation == "torque":
+        print(f"note: the wheels ran in torque mode: {actuation} (--actuation native runs the servos)")
+    elif actuation is not None:
+        print(f"note: the wheels ran on the model's own servos: {actuation}")
     return 0
 
 
@@ -291,6 +296,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--com-offset", type=number, default=None, metavar="M",
                    help="move the chassis' centre of mass ahead (m; negative: behind) of the axle")
     add_drift_options(r)
+    r.add_argument("--actuation", default="torque", choices=("torque", "native"),
+                   help="torque: the torque layer (--set inner=...), a robot's velocity servos replaced by torque "
+                        "motors at their force range (default); native: a DDR's own velocity servos at the no-slip "
+                        "wheel rates, no torque layer (physics only)")
     r.add_argument("--duration", type=number, default=None, help="simulated seconds (default: the scenario's)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     add_robot_options(r, save_mjcf=True)

@@ -37,7 +37,7 @@ from nhsim.robots.ddr import DDRParams
 if TYPE_CHECKING:
     from nhsim.urdf import UrdfBuild
 
-__all__ = ["DDRDescription", "derive", "load"]
+__all__ = ["DDRDescription", "ServoConversion", "derive", "load", "torque_servos"]
 
 UP = np.array([0.0, 0.0, 1.0])
 AXIS_TOL = 1e-6  # hinge axes: parallel to each other and to the left, in unit-vector components
@@ -112,6 +112,8 @@ class DDRDescription:
       actuator_ctrlrange: (k, 2) ctrl range of each actuator (+-inf if not limited).
       urdf: How the robot was built from a URDF (:class:`nhsim.urdf.UrdfBuild`: the file, the options,
         what the build changed), or None for an MJCF; ``source`` is then the URDF.
+      servos: The wheels' velocity servos that nhsim's working spec replaced by torque motors
+        (:func:`torque_servos`), or None where the file's wheel actuators are torque motors.
     """
 
     source: str | None
@@ -161,6 +163,7 @@ class DDRDescription:
     actuator_ctrladr: tuple[int, ...]
     actuator_ctrlrange: tuple[tuple[float, float], ...]
     urdf: UrdfBuild | None = None
+    servos: "ServoConversion | None" = None
 
     def params(self) -> DDRParams:
         """The :class:`nhsim.robots.ddr.DDRParams` of this robot: r and b as derived, the means of the
@@ -209,6 +212,20 @@ class DDRDescription:
         """ctrl (k,) that puts (2,) wheel torques, forward convention (N m), on the wheel joints."""
         return np.array(self.W_pinv) @ (np.asarray(self.axis_sign, dtype=float) * np.asarray(torque, dtype=float))
 
+    def actuation(self, mode: str = "torque") -> str | None:
+        """How the wheels are driven, in one phrase for metrics.json and the run's notice: None for
+        torque motors of the file's own; for velocity servos, ``mode`` "torque" (replaced by torque
+        motors at the servos' force range) or "native" (the servos themselves)."""
+        if self.servos is None:
+            return None
+        names = ", ".join(self.servos.actuators)
+        limits = sorted({f"{t:.4g}" for t in self.torque_limit})
+        limit = f"+-{', +-'.join(limits)} N m"
+        if mode == "native":
+            kv = ", ".join(sorted({f"{k:.4g}" for k in self.servos.kv}))
+            return f"native (velocity servos {names}: kv {kv}, forces within {limit})"
+        return f"torque (velocity servos replaced: {names}, {limit})"
+
     def as_dict(self) -> dict:
         """The derived parameters for metrics.json; units are in the key names."""
         return {
@@ -224,7 +241,98 @@ class DDRDescription:
             "W_nm_per_ctrl": [list(row) for row in self.W], "wheel_offset_forward_m": self.wheel_offset_forward,
             "com_offset_m": list(self.com_offset),
             **({"urdf": self.urdf.as_dict()} if self.urdf is not None else {}),
+            **({"actuation": self.actuation("torque"), "velocity_servos": self.servos.as_dict()}
+               if self.servos is not None else {}),
         }
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoConversion:
+    """The wheels' velocity servos of a user's MJCF, as nhsim's working spec replaced them by torque
+    motors (:func:`torque_servos`).
+
+    Attributes:
+      actuators: Labels of the servos, in actuator order.
+      actuator_ids: Their ids (the converted motors keep them).
+      kv: Each servo's velocity gain (actuator force per unit transmission velocity).
+      force_limit: Each servo's symmetric force bound from its forcerange (inf where only the wheel
+        joints' actuatorfrcrange bounds it).
+    """
+
+    actuators: tuple[str, ...]
+    actuator_ids: tuple[int, ...]
+    kv: tuple[float, ...]
+    force_limit: tuple[float, ...]
+
+    def as_dict(self) -> dict:
+        return {"actuators": list(self.actuators), "kv": list(self.kv),
+                "force_limit": [_json_float(f) for f in self.force_limit]}
+
+
+def _velocity_servo(model: mujoco.MjModel, a: int) -> bool:
+    """A <velocity> actuator: force = kv (ctrl - transmission velocity), nothing else."""
+    return (_servo_kind(model, a) == "velocity servo" and model.actuator_biasprm[a][0] == 0
+            and model.actuator_gainprm[a][0] == -model.actuator_biasprm[a][2]
+            and not np.any(model.actuator_gainprm[a][1:]) and not np.any(model.actuator_biasprm[a][3:])
+            and model.actuator_ctrlnum[a] == 1 and model.actuator_outnum[a] == 1)
+
+
+def torque_servos(spec: mujoco.MjSpec, model: mujoco.MjModel, *, wheels: tuple[str, str] | None,
+                  where: str = "your ddr model") -> ServoConversion | None:
+    """Replaces, in ``spec``, the velocity servos that move the wheels by torque motors limited to the
+    servos' force range (the same transmission and gear, unit gain, no bias; ctrlrange the
+    forcerange), which nhsim's torque layers drive; leaves every other actuator as it is (a position
+    servo is then refused by :func:`derive`).
+
+    Args:
+      spec: The working spec (edited in place).
+      model: ``spec`` compiled as it stands.
+      wheels: (right, left) wheel hinge names; where one is not a hinge of ``model``, nothing is
+        done (:func:`derive` refuses it).
+      where: How messages name the model.
+
+    Returns:
+      The :class:`ServoConversion`, or None where no wheel actuator is a velocity servo.
+
+    Raises:
+      ValueError: one line naming a servo without a force range (no forcerange with forcelimited,
+        and a wheel joint without actuatorfrcrange) and the fix.
+    """
+    if wheels is None or len(wheels) != 2:
+        return None
+    joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, w) for w in wheels]
+    if any(j < 0 or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+        return None
+    dofs = [int(model.jnt_dofadr[j]) for j in joints]
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    moment = _moment(model, data)
+    servos = [a for a in range(model.nu) if _velocity_servo(model, a)
+              and np.any(moment[model.actuator_outadr[a], dofs] != 0)]
+    if not servos:
+        return None
+    joints_limited = all(model.jnt_actfrclimited[j] for j in joints)
+    free = [a for a in servos if not model.actuator_forcelimited[a] and not joints_limited]
+    if free:
+        names = ", ".join(f"{_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)!r} (velocity servo)" for a in free)
+        raise ValueError(f"{where}: the wheels are driven by {names} without a force range, which nhsim needs to run "
+                         "them with torque (torque motors at the servos' force range): give each servo a forcerange "
+                         "with forcelimited=\"true\" (or the wheel joints an actuatorfrcrange)")
+    actuators = {int(e.id): e for e in spec.actuators}
+    limits = []
+    for a in servos:
+        act = actuators[a]
+        act.set_to_motor()  # gain 1, no bias, no dynamics; the transmission and gear stay
+        if model.actuator_forcelimited[a]:
+            lo, hi = (float(x) for x in model.actuator_forcerange[a])
+            act.ctrlrange, act.ctrllimited = [lo, hi], mujoco.mjtLimited.mjLIMITED_TRUE
+            limits.append(max(min(-lo, hi), 0.0))
+        else:
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            limits.append(math.inf)
+    return ServoConversion(actuators=tuple(_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in servos),
+                           actuator_ids=tuple(servos), kv=tuple(float(model.actuator_gainprm[a][0]) for a in servos),
+                           force_limit=tuple(limits))
 
 
 def _json_float(x: float) -> float | None:
@@ -264,12 +372,17 @@ def load(path: str | Path, *, wheels: tuple[str, str] | None, base: str | None =
     if not path.is_file():
         raise ValueError(f"no such MJCF file: {path}")
     try:
-        model = rate_loop.add_to(mujoco.MjSpec.from_file(str(path))).compile()
+        spec = rate_loop.add_to(mujoco.MjSpec.from_file(str(path)))
+        model = spec.compile()
     except Exception as e:  # MuJoCo reports parse and compile errors as ValueError, sometimes multi-line
         raise ValueError(f"cannot load {path}: {_one_line(str(e))}") from None
+    servos = torque_servos(spec, model, wheels=wheels, where=f"your ddr model {path.resolve()}")
+    if servos is not None:  # nhsim's working spec, as DifferentialDrive.source_spec builds it again
+        model = spec.compile()
     if check is not None:
         check(model)
-    return model, derive(model, wheels=wheels, base=base, source=str(path.resolve()))
+    description = derive(model, wheels=wheels, base=base, source=str(path.resolve()))
+    return model, description if servos is None else dataclasses.replace(description, servos=servos)
 
 
 def _one_line(text: str) -> str:

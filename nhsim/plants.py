@@ -516,6 +516,11 @@ class MujocoPlant:
             self.backend = _Batch(self.model, needs=needs, batch=batch, nthread=nthread, persistent=persistent)
             self.edits = (edits or ModelEdits()).apply_batch(robot, self.backend.sim)
         self.access = robot.attach(self.backend.views)
+        # No torque layer (controllers.servo.ServoRates): the model's own velocity servos at the targets.
+        self.servos = bool(getattr(torque_layer, "drives_servos", False))
+        if self.servos and not hasattr(self.access, "servo_map"):
+            raise ValueError(f"{type(torque_layer).__name__} drives velocity servos, and the {robot.name}'s wheels "
+                             "have none: use a torque layer")
         if feedback == "odometry" and self.access.encoders() is None:
             raise ValueError(f"the {robot.name} has no odometry: its description reads no encoders "
                              f"(Accessor.encoders, Robot.dead_reckon)")
@@ -613,7 +618,9 @@ class MujocoPlant:
         period = t1 - self.t
         nsteps = max(1, int(round(period / self.dt)))
         open_loop = isinstance(planner, OpenLoopPlanner)
-        if self.native is not None and not open_loop:
+        if self.servos:
+            peak, saturated = self._steps_servos(nsteps)
+        elif self.native is not None and not open_loop:
             peak, saturated = self._steps_native(nsteps)
         else:
             peak, saturated = self._steps(nsteps, planner if open_loop else None)
@@ -640,6 +647,26 @@ class MujocoPlant:
                 access.apply(tau)
                 backend.step()
                 access.after_step()
+                magnitude = np.abs(tau)
+                np.maximum(peak, magnitude, out=peak)
+                saturated += np.any(magnitude >= limit, axis=1)
+        self.tau = tau
+        return peak, saturated
+
+    def _steps_servos(self, nsteps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The period on the model's own velocity servos: their ctrl set once to the held command's
+        no-slip joint rates; the torque recorded is what they put on the wheels each step."""
+        backend, access = self.backend, self.access
+        access.drive_servos(self.torque_layer.targets(self.hold.u_cmd))
+        peak, saturated = np.zeros((self.size, self.robot.channels)), np.zeros(self.size)
+        limit = self.robot.torque_limit * (1 - 1e-9)
+        tau = self.tau
+        with np.errstate(all="ignore"):
+            for _ in range(nsteps):
+                backend.before_layer()
+                backend.step()
+                access.after_step()
+                tau = access.servo_torque()
                 magnitude = np.abs(tau)
                 np.maximum(peak, magnitude, out=peak)
                 saturated += np.any(magnitude >= limit, axis=1)

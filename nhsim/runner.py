@@ -38,7 +38,9 @@ PLANTS = ("mujoco", "ideal")
 # The options of nhsim.run that set the physical model or what the planner reads on physics: the
 # ideal plant (the chapter's no-slip kinematics) has none of them.
 PHYSICS_OPTIONS = ("friction", "mass", "damping", "com_offset", "wheel_radius_error", "motor", "floor", "feedback",
-                   "encoder_noise", "seed")
+                   "encoder_noise", "seed", "actuation")
+
+ACTUATIONS = ("torque", "native")  # the wheels under the torque layers, or a DDR's own velocity servos
 
 
 def check_plant_options(plant: str, options: dict[str, Any]) -> None:
@@ -47,14 +49,14 @@ def check_plant_options(plant: str, options: dict[str, Any]) -> None:
     Args:
       plant: "mujoco" or "ideal".
       options: Options of :data:`PHYSICS_OPTIONS` by name; None is not given, and neither is a
-        default value (``feedback`` "truth", ``encoder_noise`` and ``seed`` 0).
+        default value (``feedback`` "truth", ``encoder_noise`` and ``seed`` 0, ``actuation`` "torque").
 
     Raises:
       ValueError: one line naming the options given with ``plant="ideal"``.
     """
     if plant != "ideal":
         return
-    defaults = {"feedback": "truth", "encoder_noise": 0, "seed": 0}
+    defaults = {"feedback": "truth", "encoder_noise": 0, "seed": 0, "actuation": "torque"}
     given = [name for name in PHYSICS_OPTIONS
              if options.get(name) is not None and not (name in defaults and options[name] == defaults[name])]
     if given:
@@ -97,7 +99,7 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         mass: float | None = None, damping: float | None = None, com_offset: float | None = None,
         wheel_radius_error: tuple[float, ...] | None = None, motor: str | None = None, floor=None,
         feedback: str = "truth", encoder_noise: float = 0.0, seed: int = 0, duration: float | None = None,
-        batch: int = 1, progress: bool | None = False, **params: Any) -> RunResult:
+        batch: int = 1, progress: bool | None = False, actuation: str = "torque", **params: Any) -> RunResult:
     """Runs a scenario (or a user's planner) and measures it against the ideal plant.
 
     Args:
@@ -136,6 +138,10 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         Required for a user's planner.
       batch: Number of identical robots simulated together (B); the result is robot 0's.
       progress: Draw a progress bar on stderr (None: only when stderr is a terminal).
+      actuation: "torque" (default: the torque layer ``inner`` names; a user's DDR whose wheels are
+        velocity servos runs with torque motors at the servos' force range in their place) or
+        "native" (physics only, a DDR whose wheels are velocity servos: no torque layer, the servos'
+        ctrl set each planner period to the no-slip wheel rates; the torque recorded is theirs).
       **params: Scenario parameters by the book's symbols (``nhsim describe NAME``).
 
     Returns:
@@ -149,7 +155,9 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}; choose one of: {', '.join(PLANTS)}")
-    check_plant_options(plant, {"friction": friction, "mass": mass, "damping": damping, "com_offset": com_offset,
+    if actuation not in ACTUATIONS:
+        raise ValueError(f"unknown actuation {actuation!r}; choose one of: {', '.join(ACTUATIONS)}")
+    check_plant_options(plant, {"actuation": actuation, "friction": friction, "mass": mass, "damping": damping, "com_offset": com_offset,
                                 "wheel_radius_error": wheel_radius_error, "motor": motor, "floor": floor,
                                 "feedback": feedback, "encoder_noise": encoder_noise, "seed": seed})
     batch = check_batch(batch)
@@ -164,13 +172,15 @@ def run(scenario: str | Planner, *, robot: str | Robot | None = None, plant: str
         spec = get_scenario(scenario)
         if kind is not None and kind != spec.robot:
             raise ValueError(f"{spec.name} is a scenario of the {spec.robot}, not of a {kind}")
+    if actuation != "torque":
+        (own if own is not None else describe(spec.robot, load_model(spec.robot))).check_actuation(actuation)
     values = resolve(spec.all_params, {**gain_defaults(spec, own), **params}, scenario=spec.name)
     if motor is not None:
         check_motor(motor)
     floor = check_floor(floor)
     feedback, encoder_noise, seed = check_feedback(feedback, encoder_noise, seed)
     robot_ = edited_robot(spec, own, friction=friction, mass=mass, damping=damping, com_offset=com_offset,
-                          motor=motor, floor=floor, wheel_radius_error=wheel_radius_error)
+                          motor=motor, floor=floor, wheel_radius_error=wheel_radius_error, actuation=actuation)
     model = robot_.model
     hooks = robot_.planner_values(values)
     planner = spec.planner(hooks)
@@ -211,31 +221,42 @@ def gain_defaults(spec: Scenario, own: Robot | None) -> dict[str, float]:
 
 
 def edited_robot(spec: Scenario, own: Robot | None, *, friction=None, mass=None, damping=None, com_offset=None,
-                 motor=None, floor=None, wheel_radius_error=None) -> Robot:
+                 motor=None, floor=None, wheel_radius_error=None, actuation: str = "torque") -> Robot:
     """The run's robot (nhsim's for ``spec``, or ``own``) on its compiled model with the model edits
-    in effect; with a wheel-radius error, the description as assumed on the model as built."""
+    in effect; with a wheel-radius error, the description as assumed on the model as built; with
+    ``actuation="native"``, the description of the torque-mode model on the model with the file's
+    own velocity servos (the same edits)."""
     edits = ModelEdits(mass=mass, damping=damping, com_offset=com_offset, motor=motor, floor=floor)
     if own is not None and friction is None and edits == ModelEdits():
         nominal = own
     else:
         model = _edited_spec(spec, own, friction, edits).compile()
         nominal = describe(spec.robot, model) if own is None else own.rebuild(model)
-    if wheel_radius_error is None:
+    if wheel_radius_error is None and actuation == "torque":
         return nominal
-    error = check_wheel_radius_error(wheel_radius_error, nominal.roles, robot=nominal.name)
-    physical = _edited_spec(spec, own, friction, edits)
-    apply_wheel_radius_error(physical, nominal.roles, error)
+    physical = _edited_spec(spec, own, friction, edits, actuation=actuation)
+    error = None
+    if wheel_radius_error is not None:
+        error = check_wheel_radius_error(wheel_radius_error, nominal.roles, robot=nominal.name)
+        apply_wheel_radius_error(physical, nominal.roles, error)
+    if actuation == "native":
+        built = nominal.natively(physical.compile())
+        return built if error is None else built.on_model(built.model, wheel_radius_error=error)
     return nominal.on_model(physical.compile(), wheel_radius_error=error)
 
 
-def _edited_spec(spec: Scenario, own: Robot | None, friction, edits: ModelEdits) -> mujoco.MjSpec:
-    """The scene of nhsim's robot for ``spec`` (or of ``own``) with the friction and the edits set."""
+def _edited_spec(spec: Scenario, own: Robot | None, friction, edits: ModelEdits, *,
+                 actuation: str = "torque") -> mujoco.MjSpec:
+    """The scene of nhsim's robot for ``spec`` (or of ``own``) with the friction and the edits set
+    (a user's DDR with its velocity servos replaced by torque motors, or as built for ``actuation``
+    "native")."""
     if own is None:
         scene = load_spec(spec.robot, friction=friction)
         if edits == ModelEdits():
             return scene
         return edits.apply_spec(describe(spec.robot, load_model(spec.robot)).roles, scene, robot=spec.robot)
-    return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, own.source_spec(), robot=own.name,
+    source = own.source_spec(actuation="native") if actuation == "native" else own.source_spec()
+    return dataclasses.replace(edits, friction=friction).apply_spec(own.roles, source, robot=own.name,
                                                                     source=own.source_file)
 
 
@@ -275,7 +296,9 @@ def run_result(spec: Scenario, robot, values: dict[str, Any], hooks: dict[str, A
     trajectory = {**core, **robot.trajectory(one, one_ideal, reference=reference, chained=spec.chained)}
     if "motor_force" in one:
         trajectory.update(motor_force=one["motor_force"], motor_ctrl=one["motor_ctrl"])
-        metrics["motor_limited_fraction"] = motor_limited_fraction(one["motor_force"], one["motor_ctrl"])
+        # A servo's ctrl is a velocity: no torque asked for to compare its force with.
+        metrics["motor_limited_fraction"] = (None if getattr(robot, "actuation", "torque") == "native"
+                                             else motor_limited_fraction(one["motor_force"], one["motor_ctrl"]))
     metrics["feedback"] = None if plant != "mujoco" else "truth"
     # The loop's health (nhsim.gains.loop_warnings reads it): reversals of a channel between its limits.
     metrics["torque_chatter_fraction"] = (torque_chatter_fraction(core["torque"], robot.torque_limit)

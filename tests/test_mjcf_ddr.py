@@ -186,11 +186,28 @@ def test_derive_refuses_in_one_line_naming_what_is_wrong(case):
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
-def test_velocity_actuators_are_refused_naming_them():
+def test_velocity_servos_without_a_force_range_are_refused_naming_them():
+    """velocity_ddr.xml's servos have no forcerange (and its joints no actuatorfrcrange): nhsim cannot
+    run them in torque mode (tests/test_servos.py runs those that have one); derive, on the file as
+    compiled, still names them as servos."""
     with pytest.raises(ValueError) as info:
         mjcf_ddr.load(MODELS / "velocity_ddr.xml", wheels=("wheel_right", "wheel_left"))
     text = str(info.value)
-    assert "'vel_right' (velocity servo), 'vel_left' (velocity servo)" in text and "\n" not in text
+    assert "'vel_right' (velocity servo), 'vel_left' (velocity servo) without a force range" in text and "\n" not in text
+    assert "forcerange" in text and "actuatorfrcrange" in text
+    with pytest.raises(ValueError) as info:
+        mjcf_ddr.derive(mujoco.MjModel.from_xml_path(str(MODELS / "velocity_ddr.xml")),
+                        wheels=("wheel_right", "wheel_left"))
+    assert "'vel_right' (velocity servo), 'vel_left' (velocity servo)" in str(info.value)
+
+
+def test_position_servos_are_still_refused():
+    spec = mujoco.MjSpec.from_file(str(MODELS / "velocity_servo_ddr.xml"))
+    for actuator in spec.actuators:
+        actuator.set_to_position(kp=5.0)
+    with pytest.raises(ValueError) as info:
+        mjcf_ddr.derive(spec.compile(), wheels=("wheel_right", "wheel_left"))
+    assert "'vel_right' (position servo), 'vel_left' (position servo)" in str(info.value)
 
 
 def test_base_option_names_the_forward_body():

@@ -560,6 +560,15 @@ class Robot(abc.ABC):
         assume. A robot with :meth:`Accessor.encoders` implements it."""
         raise NotImplementedError(f"the {self.name}'s accessor reads encoders but its description has no dead_reckon")
 
+    def check_actuation(self, actuation: str) -> None:
+        """Raises ValueError in one line for an ``actuation`` this robot cannot run: "torque" (the torque
+        layers, every robot) or "native" (the model's own velocity servos: a DDR whose wheels are)."""
+        if actuation not in ("torque", "native"):
+            raise ValueError(f"unknown actuation {actuation!r}; choose one of: torque, native")
+        if actuation == "native" and type(self).check_actuation is Robot.check_actuation:
+            raise ValueError(f"--actuation native (actuation=\"native\") runs a DDR's own velocity servos; the "
+                             f"{self.name}'s actuators are driven by torque: drop it")
+
     def check_physics(self) -> None:
         """Raises ValueError, in one line naming the elements and the fix, for a model the physics
         plant's torque layers cannot drive (a user's DDR whose wheel torque has no limit); called

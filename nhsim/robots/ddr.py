@@ -219,6 +219,7 @@ class DifferentialDrive(Robot):
 
     name = "ddr"
     n = 3
+    actuation = "torque"  # "native": the model's own velocity servos driven at the no-slip wheel rates
 
     def __init__(self, model: mujoco.MjModel, *, description=None):
         self.description = description
@@ -259,7 +260,10 @@ class DifferentialDrive(Robot):
         source = None if self.description is None else self.description.source
         return None if source is None else str(source)
 
-    def source_spec(self) -> mujoco.MjSpec:
+    def source_spec(self, *, actuation: str | None = None) -> mujoco.MjSpec:
+        """A fresh MjSpec of the scene this robot was read from: a user's file with the wheels'
+        velocity servos replaced by torque motors as :func:`nhsim.mjcf_ddr.load` replaced them
+        (``actuation`` "torque"), or left as the file has them ("native"; default this robot's)."""
         if self.description is None:
             return super().source_spec()
         if self.description.source is None:
@@ -269,7 +273,12 @@ class DifferentialDrive(Robot):
 
         if self.description.urdf is not None:  # built again from the URDF, with the same options
             return rate_loop.add_to(self.description.urdf.spec())
-        return rate_loop.add_to(mujoco.MjSpec.from_file(self.description.source))
+        spec = rate_loop.add_to(mujoco.MjSpec.from_file(self.description.source))
+        if self.description.servos is not None and (actuation or self.actuation) != "native":
+            from nhsim import mjcf_ddr
+
+            mjcf_ddr.torque_servos(spec, spec.compile(), wheels=self.description.wheel_joints)
+        return spec
 
     def rebuild(self, model: mujoco.MjModel) -> "DifferentialDrive":
         d = self.description
@@ -278,7 +287,36 @@ class DifferentialDrive(Robot):
         from nhsim import mjcf_ddr
 
         derived = mjcf_ddr.derive(model, wheels=d.wheel_joints, base=d.base, source=d.source).labelled_as(d)
-        return type(self)(model, description=dataclasses.replace(derived, urdf=d.urdf))
+        return type(self)(model, description=dataclasses.replace(derived, urdf=d.urdf, servos=d.servos))
+
+    def check_actuation(self, actuation: str) -> None:
+        """Refuses ``actuation="native"`` where the wheels are not velocity servos (one line, naming
+        the wheel actuators)."""
+        super().check_actuation(actuation)
+        d = self.description
+        if actuation == "native" and (d is None or d.servos is None):
+            where = "the ddr model" if d is None else f"your ddr model {d.source}"
+            names = ", ".join(repr(n) for n in (MOTORS if d is None else d.actuators))
+            raise ValueError(f"{where}: the wheel actuators {names} are torque motors, not velocity servos: "
+                             "--actuation native (actuation=\"native\") runs a robot's own <velocity> servos; drop "
+                             "it (torque is the default)")
+
+    def natively(self, model: mujoco.MjModel) -> "DifferentialDrive":
+        """This robot (its description, as the torque layers would read it) on ``model``, a compile of
+        :meth:`source_spec` with ``actuation="native"``: the file's velocity servos, driven each
+        planner period at the no-slip wheel rates (:class:`controllers.servo.ServoRates`)."""
+        robot = self.on_model(model)
+        robot.actuation = "native"
+        return robot
+
+    def make_layer(self, values):
+        """The torque layer ``inner`` names; with ``actuation="native"`` none: the servos' targets."""
+        if self.actuation != "native":
+            return super().make_layer(values)
+        from controllers.servo import ServoRates
+
+        self.check_physics()
+        return ServoRates(targets=self.joint_rate_cmd)
 
     def check_physics(self) -> None:
         """Refuses a user's DDR whose wheel torque has no limit: the torque layers saturate at it."""
@@ -337,7 +375,12 @@ class DifferentialDrive(Robot):
         return super().model_values()
 
     def header(self, *, values=None, planner=None) -> dict:
-        return {} if self.description is None else {"robot_model": self.description.as_dict()}
+        if self.description is None:
+            return {}
+        out = self.description.as_dict()
+        if self.description.servos is not None:
+            out["actuation"] = self.description.actuation(self.actuation)
+        return {"robot_model": out}
 
     def named(self, traj: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return ddr_named(traj)
@@ -435,6 +478,13 @@ class _DDRAccessor(Accessor):
         self.simple = lay.simple
         self.batch = len(self.root_qpos)
         self._dense = None
+        servos = None if robot.description is None else robot.description.servos
+        if servos is not None:  # a velocity servo's ctrl is its transmission's velocity: moment . qvel
+            self.servo_ids = np.array(servos.actuator_ids, dtype=int)
+            W = np.asarray(robot.description.W, dtype=float)  # (2, k) moments: the motors of gain 1
+            column = [list(lay.actuators).index(a) for a in servos.actuator_ids]
+            self.servo_map = W[:, column].T * self.sign  # (k, 2): ctrl per forward wheel rate
+            self.qfrc_actuator = views.field("qfrc_actuator")
 
     def place(self, q: np.ndarray) -> None:
         if self.simple:
@@ -518,6 +568,19 @@ class _DDRAccessor(Accessor):
         else:
             m = self.ctrl_map  # (k, 2): elementwise, so a row rounds the same whatever the batch
             self.ctrl[:, self.motor_ids] = effort[:, :1] * m[:, 0] + effort[:, 1:] * m[:, 1]
+
+    def drive_servos(self, rate: np.ndarray) -> None:
+        """Sets the velocity servos' ctrl to (B, 2) wheel rates, forward convention (rad/s): each
+        servo's transmission velocity at those rates."""
+        m = self.servo_map
+        self.ctrl[:, self.servo_ids] = rate[:, :1] * m[:, 0] + rate[:, 1:] * m[:, 1]
+
+    def servo_torque(self) -> np.ndarray:
+        """(B, 2) the actuators' torque on the wheel joints at the last step, forward convention (N m)."""
+        out = np.empty((self.batch, 2))
+        for k, dof in enumerate(self.rate_dofs):
+            out[:, k] = self.qfrc_actuator[:, dof]
+        return self.sign * out
 
     def linear_io(self) -> LinearIO:
         """Each channel one wheel's rate (times its axis sign); ctrl the motors' own efforts, or
