@@ -162,13 +162,6 @@ def own_robot(args):
 
     if not urdf:
         return DifferentialDrive.from_mjcf(args.robot, wheels=wheels, base=args.base)
-    if getattr(args, "command", None) == "sweep" and (args.torque_limit is not None or args.package_path):
-        raise ValueError("--torque-limit and --package-path are not carried to the points of a sweep yet: write the "
-                         "model with nhsim run ... --robot URDF --save-mjcf PATH.xml and sweep --robot PATH.xml "
-                         "--wheels ...")
-    if getattr(args, "video", False):  # the video's scene is loaded from metrics.json's source, an MJCF or a name
-        raise ValueError("--video of a --robot URDF is not drawn yet: write the model with --save-mjcf PATH.xml, then "
-                         "run --robot PATH.xml --wheels RIGHT,LEFT --video (the same results)")
     if getattr(args, "save_mjcf", None) is not None:
         _check_save_mjcf(args)
     return DifferentialDrive.from_urdf(args.robot, wheels=wheels, base=args.base, torque_limit=args.torque_limit,

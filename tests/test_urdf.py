@@ -222,6 +222,89 @@ def test_sweep_over_friction_of_a_urdf_robot(tmp_path):
     assert meta["grid"]["robot"]["source"] == str(TURTLE.resolve())
 
 
+def _lonely(tmp_path: Path) -> tuple[Path, Path]:
+    """The package:// variant copied where nothing above it holds its package, and the folder that does."""
+    lonely = tmp_path / "lonely" / "turtle.urdf"
+    lonely.parent.mkdir()
+    shutil.copy(PACKAGED, lonely)
+    return lonely, PACKAGED.parents[1]
+
+
+def test_a_sweep_carries_the_torque_limit_and_package_path_to_its_points(tmp_path):
+    """nhsim sweep --robot URDF --torque-limit 0.01 --package-path DIR: every point is built with
+    them (the row at friction 0.5 is nhsim.run's on the robot built with the same options, to the
+    bit; its torque saturates at 0.01 N m, where the plan asks 0.016 under the file's 1.5);
+    sweep.json's grid records them, and another torque limit into the same folder is another grid,
+    refused in one line."""
+    lonely, package = _lonely(tmp_path)
+    out = tmp_path / "sweep"
+    args = ["sweep", "ddr-flatness", "--robot", str(lonely), "--package-path", str(package), "--param",
+            "friction=0.5,1", *PLAN_ARGS, "--duration", "4", "--out", str(out)]
+    proc = nhsim_cli(*args, "--torque-limit", "0.01")
+    assert proc.returncode == 0, proc.stderr
+    import csv
+
+    with open(out / "results.csv") as f:
+        row = next(r for r in csv.DictReader(f) if float(r["friction"]) == 0.5)
+    robot = DifferentialDrive.from_urdf(lonely, torque_limit=0.01, package_path=(package,))
+    run = nhsim.run("ddr-flatness", robot=robot, friction=0.5, duration=4.0, **PLAN).metrics
+    assert float(row["drift_final_m"]) == run["drift_final_m"] and float(row["goal_error_m"]) == run["goal_error_m"]
+    assert run["peak_torque_nm"] == pytest.approx(0.01) and float(row["peak_torque_nm"]) == run["peak_torque_nm"]
+    grid = json.loads((out / "sweep.json").read_text())["grid"]["robot"]
+    assert grid == {"source": str(lonely.resolve()), "wheels": None, "base": None, "torque_limit_nm": 0.01,
+                    "package_path": [str(package.resolve())]}
+    again = nhsim_cli(*args, "--torque-limit", "0.02")
+    assert again.returncode == 2 and "holds another sweep" in again.stderr, again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# --video, nhsim doctor
+
+
+def test_video_of_a_urdf_robot_is_drawn_from_its_build_as_its_saved_mjcf_twin(tmp_path):
+    """--video of a --robot URDF: the scene is built again from metrics.json's robot_model.urdf; the
+    frames decode (160x120), are not uniform, and equal those of the same run on its --save-mjcf
+    twin (the same model drawn at the same trajectory)."""
+    short = [*PLAN_ARGS, "--duration", "0.5", "--video", "--size", "160x120", "--fps", "10"]
+    saved = tmp_path / "turtle.xml"
+    a = nhsim_cli("run", "ddr-flatness", "--robot", str(TURTLE), "--save-mjcf", str(saved), *short,
+                  "--out", str(tmp_path / "a"))
+    assert a.returncode == 0, a.stderr
+    b = nhsim_cli("run", "ddr-flatness", "--robot", str(saved), "--wheels", ",".join(WHEELS), *short,
+                  "--out", str(tmp_path / "b"))
+    assert b.returncode == 0, b.stderr
+    frames = nhsim.read_video(tmp_path / "a" / "video.mp4")
+    assert frames.shape == (6, 120, 160, 3) and frames.std() > 1.0
+    np.testing.assert_array_equal(frames, nhsim.read_video(tmp_path / "b" / "video.mp4"))
+
+
+def test_the_doctor_examines_the_robot_nhsim_builds(tmp_path):
+    """nhsim doctor turtle.urdf (wheels found, as nhsim run finds them): exit 0, the built robot's
+    one-point wheels and frictionless caster, its build recorded; driving straight the wheel speeds
+    follow Eq. 14.31 within tolerance (measured 0.31 %). The turning steps depart by 3-6 %: the
+    URDF's centre of mass is 32 mm behind the axle (the com-offset finding), whose m d omega^2
+    coupling Eq. 14.31 leaves out; with it moved onto the axle every step is within 0.5 %."""
+    proc = nhsim_cli("doctor", str(TURTLE), "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["robot"]["urdf"]["wheels_found"] and out["robot"]["wheel_joints"] == list(WHEELS)
+    assert out["wheel_contacts"] == [1, 1] and {k["role"] for k in out["contacts"]} == {"right wheel", "left wheel",
+                                                                                         "caster"}
+    straight, spin = out["eq_14_31"][0], out["eq_14_31"][1]
+    assert straight["rel_error"] < out["eq_14_31_tol"] < spin["rel_error"]
+    assert "com-offset" in {f["code"] for f in out["findings"]}
+    centred = _variant(tmp_path, "centred.urdf", TURTLE.read_text().replace('<origin xyz="-0.032 0 0.050"',
+                                                                           '<origin xyz="0 0 0.050"'))
+    proc = nhsim_cli("doctor", str(centred), "--json", "--torque-limit", "1.5")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert max(s["rel_error"] for s in out["eq_14_31"]) < 0.005
+    assert out["robot"]["urdf"]["torque_limit_nm"] == 1.5
+    text = nhsim_cli("doctor", str(PACKAGED))
+    assert text.returncode == 0 and "Eq. 14.31" in text.stdout and "note: wheels of" in text.stdout, text.stderr
+
+
 # ---------------------------------------------------------------------------------------------
 # --save-mjcf
 
@@ -306,13 +389,26 @@ def _refusals(tmp_path: Path) -> list[tuple[list[str], str]]:
          "apply to a --robot PATH.urdf"),
         (["run", "ddr-flatness", "--torque-limit", "1"], "describe a --robot PATH.urdf"),
         ([*run, str(TURTLE), "--save-mjcf", str(tmp_path / "t.urdf")], "give a PATH.xml"),
-        ([*run, str(TURTLE), "--video"], "--video of a --robot URDF is not drawn yet"),
         ([*run, str(TURTLE), "--save-mjcf", str(tmp_path / "out" / "t.xml")], "inside --out"),
         ([*run, str(TURTLE), "--encoder-noise", "0.1", "--save-mjcf", str(tmp_path / "t.xml")],
          "encoder_noise applies to odometry feedback only"),
-        (["sweep", "ddr-flatness", "--param", "friction=0.5,1", "--robot", str(TURTLE), "--torque-limit", "1"],
-         "not carried to the points of a sweep"),
+        (["sweep", "ddr-flatness", "--param", "friction=0.5,1", "--robot", str(bare)], "has no effort limit"),
+        (["sweep", "ddr-flatness", "--param", "friction=0.5,1", "--robot", str(TURTLE), "--torque-limit", "-1"],
+         "--torque-limit must be a positive finite torque"),
     ]
+
+
+def test_the_doctor_refuses_a_urdf_it_cannot_build_in_one_line(tmp_path):
+    """nhsim doctor PATH.urdf refuses what nhsim run refuses of it, and URDF options on an MJCF; exit 2."""
+    bare = _without_effort_limits(tmp_path)
+    lonely, _ = _lonely(tmp_path)
+    for args, message in [([str(bare)], "has no effort limit"), ([str(lonely)], "give --package-path DIR"),
+                          ([str(MODELS / "tendon_ddr.xml"), "--wheels", "spin_r,spin_l", "--package-path",
+                            str(tmp_path)], "apply to a URDF, not to the MJCF"),
+                          ([str(MODELS / "tendon_ddr.xml")], "needs --wheels RIGHT,LEFT")]:
+        proc = nhsim_cli("doctor", *args)
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and not proc.stdout, proc.stderr
 
 
 def test_cli_refuses_bad_urdf_input_in_one_line_and_writes_nothing(tmp_path):
