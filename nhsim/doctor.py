@@ -468,31 +468,32 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, *, robot_bodies: I
     return tuple(sorted(out, key=lambda k: (k.role, k.geom)))
 
 
-def wheel_friction(model: mujoco.MjModel, *, floor: str, wheel_geoms: Sequence[str]) -> tuple[float | None, ...]:
-    """The sliding friction in effect between each wheel geom and the floor, as the doctor reads it.
-
-    The model is let settle as :func:`diagnose` does (:func:`at_rest`) and each wheel geom's
-    contacts with the floor geom are read from ``data.contact`` (:func:`read_contacts`): the
-    friction MuJoCo uses there, after ``<pair>``, ``priority`` and ``fricmix`` decided it.
+def wheel_friction(model: mujoco.MjModel, *, floor: str | int,
+                   wheel_geoms: Sequence[str | int]) -> tuple[float | None, ...]:
+    """The sliding friction in effect between each wheel geom and the floor, as the doctor reads it:
+    the model settles at rest (:func:`at_rest`, as :func:`diagnose` does) and each wheel geom's
+    contacts with the floor give the friction MuJoCo mixed there (after ``<pair>``, ``priority``
+    and ``fricmix``).
 
     Args:
       model: The compiled model; it is not modified.
-      floor: The floor geom's name.
-      wheel_geoms: The wheels' collision geoms' names.
+      floor: The floor geom's name or id.
+      wheel_geoms: The wheels' collision geoms' names or ids.
 
     Returns:
       One value per wheel geom, in order; None for a geom that does not touch the floor at rest.
     """
-    ids = [model.geom(name).id for name in wheel_geoms]
-    roots = {int(model.body_rootid[model.geom_bodyid[g]]) for g in ids}
-    robot = [b for b in range(model.nbody) if int(model.body_rootid[b]) in roots and b != 0]
-    names = {_geom(model, g): name for g, name in zip(ids, wheel_geoms)}
-    floor_name = _geom(model, model.geom(floor).id)
-    found: dict[str, float] = {}
-    for k in read_contacts(model, at_rest(model), robot_bodies=robot, roles={}):
-        if k.other == floor_name and k.geom in names:
-            found.setdefault(names[k.geom], k.friction[0])
-    return tuple(found.get(name) for name in wheel_geoms)
+    wheels = [int(model.geom(g).id) for g in wheel_geoms]
+    floor_id = int(model.geom(floor).id)
+    data = at_rest(model)
+    found: dict[int, float] = {}
+    for i in range(data.ncon):
+        c = data.contact[i]
+        g1, g2 = int(c.geom[0]), int(c.geom[1])
+        other = g2 if g1 == floor_id else g1 if g2 == floor_id else None
+        if other in wheels:
+            found.setdefault(other, float(c.friction[0]))
+    return tuple(found.get(g) for g in wheels)
 
 
 class _Wheels:

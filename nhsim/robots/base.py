@@ -21,7 +21,7 @@ import numpy as np
 
 from nhsim.rate_loop import LinearIO, PlanarEmbedding
 
-__all__ = ["Robot", "Roles", "RoleNames", "SpecRoles", "wheel_friction_at_rest", "Accessor", "RobotState", "Dynamics", "Views", "DenseMass", "MomentArms"]
+__all__ = ["Robot", "Roles", "RoleNames", "SpecRoles", "Accessor", "RobotState", "Dynamics", "Views", "DenseMass", "MomentArms"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -531,7 +531,9 @@ class Robot(abc.ABC):
             return cached[1]
         from nhsim.floors import without_mats
 
-        values = wheel_friction_at_rest(without_mats(self.model), floor=roles.floor, wheel_geoms=roles.wheel_geoms)
+        from nhsim.doctor import wheel_friction  # as the doctor reads it (a module above the robots)
+
+        values = wheel_friction(without_mats(self.model), floor=roles.floor, wheel_geoms=roles.wheel_geoms)
         touching = {v for v in values if v is not None}
         if not touching:
             out = float(self.model.geom(roles.floor).friction[0])
@@ -679,30 +681,3 @@ class MomentArms:
     def __call__(self) -> np.ndarray:
         self.out[self.rows, self.dofs, self.cols] = self.values[self.rows, self.adr]
         return self.out
-
-
-def wheel_friction_at_rest(model: mujoco.MjModel, *, floor: int, wheel_geoms: Sequence[int]) -> tuple[float | None, ...]:
-    """The sliding friction in effect between each wheel geom and the floor, read as ``nhsim doctor``
-    reads it: the model settles at rest (:func:`nhsim.doctor.at_rest`) and each wheel geom's
-    contacts with the floor give the friction MuJoCo mixed there (after ``<pair>``, ``priority``
-    and ``fricmix``).
-
-    Args:
-      model: The compiled model; it is not modified.
-      floor: The floor geom's id.
-      wheel_geoms: The wheels' collision geoms' ids.
-
-    Returns:
-      One value per wheel geom, in order; None for a geom that does not touch the floor at rest.
-    """
-    from nhsim.doctor import at_rest
-
-    data = at_rest(model)
-    wheels, found = set(int(g) for g in wheel_geoms), {}
-    for i in range(data.ncon):
-        c = data.contact[i]
-        g1, g2 = int(c.geom[0]), int(c.geom[1])
-        other = g2 if g1 == floor else g1 if g2 == floor else None
-        if other in wheels:
-            found.setdefault(other, float(c.friction[0]))
-    return tuple(found.get(int(g)) for g in wheel_geoms)
