@@ -1044,26 +1044,15 @@ def _one_line(text: str) -> str:
 
 
 def _actuator_kind(model: mujoco.MjModel, a: int) -> str:
-    """ "motor" for a pure torque motor (fixed gain, no bias, no dynamics, one ctrl), else what it is."""
-    import mujoco
+    """ "motor" for a pure torque motor (fixed gain, no bias, no dynamics, one ctrl), else what it is
+    (the reader's :func:`nhsim.mjcf_ddr.servo_kind`, after plugins and multi-input actuators)."""
+    from nhsim import mjcf_ddr  # with MuJoCo: not when the CLI's parser is built
 
-    dyn, gain, bias = model.actuator_dyntype[a], model.actuator_gaintype[a], model.actuator_biastype[a]
     if model.actuator_plugin[a] >= 0:
         return "plugin actuator"
     if model.actuator_ctrlnum[a] != 1 or model.actuator_outnum[a] != 1:
         return "multi-input actuator"
-    if dyn == mujoco.mjtDyn.mjDYN_NONE and gain == mujoco.mjtGain.mjGAIN_FIXED and bias == mujoco.mjtBias.mjBIAS_NONE:
-        return "motor"
-    if bias == mujoco.mjtBias.mjBIAS_AFFINE and gain == mujoco.mjtGain.mjGAIN_FIXED:
-        if dyn == mujoco.mjtDyn.mjDYN_INTEGRATOR:
-            return "intvelocity servo"
-        if model.actuator_biasprm[a][1] != 0:
-            return "position servo"
-        if model.actuator_biasprm[a][2] != 0:
-            return "velocity servo"
-    names = [e(v).name.split("_", 1)[1].lower() for e, v in
-             ((mujoco.mjtDyn, dyn), (mujoco.mjtGain, gain), (mujoco.mjtBias, bias))]
-    return f"dyntype {names[0]}, gaintype {names[1]}, biastype {names[2]}"
+    return mjcf_ddr.servo_kind(model, a) or "motor"
 
 
 def _wheel_actuators(model: mujoco.MjModel, wheels: tuple[str, str]) -> list[int] | None:

@@ -271,7 +271,7 @@ class ServoConversion:
 
 def _velocity_servo(model: mujoco.MjModel, a: int) -> bool:
     """A <velocity> actuator: force = kv (ctrl - transmission velocity), nothing else."""
-    return (_servo_kind(model, a) == "velocity servo" and model.actuator_biasprm[a][0] == 0
+    return (servo_kind(model, a) == "velocity servo" and model.actuator_biasprm[a][0] == 0
             and model.actuator_gainprm[a][0] == -model.actuator_biasprm[a][2]
             and not np.any(model.actuator_gainprm[a][1:]) and not np.any(model.actuator_biasprm[a][3:])
             and model.actuator_ctrlnum[a] == 1 and model.actuator_outnum[a] == 1)
@@ -641,7 +641,7 @@ def _moment(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     return dense
 
 
-def _servo_kind(model: mujoco.MjModel, a: int) -> str | None:
+def servo_kind(model: mujoco.MjModel, a: int) -> str | None:
     """None for a pure torque motor (fixed gain, no bias, no dynamics), else what it is."""
     dyn, gain, bias = model.actuator_dyntype[a], model.actuator_gaintype[a], model.actuator_biastype[a]
     if (dyn == mujoco.mjtDyn.mjDYN_NONE and gain == mujoco.mjtGain.mjGAIN_FIXED
@@ -669,7 +669,7 @@ def _wheel_actuators(model, data, dofs: tuple[int, int], wheel_dofs_all: set[int
         rows = range(model.actuator_outadr[a], model.actuator_outadr[a] + model.actuator_outnum[a])
         if not any(moment[row, d] != 0 for row in rows for d in dofs):
             continue
-        kind = _servo_kind(model, a)
+        kind = servo_kind(model, a)
         if kind is not None or model.actuator_ctrlnum[a] != 1 or model.actuator_outnum[a] != 1:
             servos.append(f"{_label(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)!r} ({kind or 'multi-input actuator'})")
             continue
