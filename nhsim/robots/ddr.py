@@ -339,13 +339,18 @@ class DifferentialDrive(Robot):
 
     def default_gains(self) -> dict[str, float]:
         """A user's DDR: the wheel-speed PID gains fitted to its M_w and timestep
-        (:func:`nhsim.gains.fitted_wheel_pid`); nhsim's DDR: none (its scenarios declare kp_w 0.8, ki_w 8)."""
+        (:func:`nhsim.gains.fitted_wheel_pid`); nhsim's DDR: none (its scenarios declare kp_w 0.8, ki_w 8).
+        Fitted once per description (a sweep asks at every point)."""
         if self.description is None:
             return {}
-        from nhsim.gains import fitted_wheel_pid
+        cached = self.__dict__.get("_default_gains")
+        if cached is None:
+            from nhsim.gains import fitted_wheel_pid
 
-        kp, ki = fitted_wheel_pid(wheel_inertia=self.description.wheel_inertia(), dt=float(self.model.opt.timestep))
-        return {"kp_w": kp, "ki_w": ki}
+            kp, ki = fitted_wheel_pid(wheel_inertia=self.description.wheel_inertia(),
+                                      dt=float(self.model.opt.timestep))
+            cached = self.__dict__["_default_gains"] = {"kp_w": kp, "ki_w": ki}
+        return dict(cached)
 
     @property
     def torque_limit(self) -> np.ndarray:
